@@ -1,0 +1,3 @@
+from sold_envs.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,164 @@
+"""Throughput benchmark: SOLD tasks against gymnasium-robotics' Fetch, side by side in one run.
+
+Per task: agent steps per second (action repeat 2, one observation render per agent step, random
+actions, resets included), the median ``reset()`` time (with and without the first frame's render), and
+our overhead over the raw MuJoCo calls a step makes (two ``mj_step(nstep=20)`` and one render with the
+same renderer). The peer is ``FetchPickAndPlaceDense-v4`` stepping once and rendering 64x64 per step.
+Blocks of steps alternate between the contenders so that machine noise hits both alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import gymnasium
+import mujoco
+
+from sold_envs.tasks.catalog import TASKS
+
+PEER_ID = "FetchPickAndPlaceDense-v4"
+
+
+@dataclass
+class Row:
+    task: str
+    steps_per_s: float
+    peer_steps_per_s: float
+    ratio: float
+    reset_ms: float
+    reset_state_ms: float
+    raw_ms: float
+    step_ms: float
+    overhead: float
+
+
+def _rate(fn: Callable[[], None], n: int) -> float:
+    start = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return n / (time.perf_counter() - start)
+
+
+def _stepper(env: gymnasium.Env, seed: int, render: bool) -> Callable[[], None]:
+    env.action_space.seed(seed)
+    env.reset(seed=seed)
+
+    def step() -> None:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if render:
+            env.render()
+        if terminated or truncated:
+            env.reset()
+
+    return step
+
+
+def _peer() -> gymnasium.Env:
+    import gymnasium_robotics
+
+    gymnasium.register_envs(gymnasium_robotics)
+    return gymnasium.make(PEER_ID, render_mode="rgb_array", width=64, height=64)
+
+
+def _median_ms(fn: Callable[[], object], n: int) -> float:
+    times = []
+    for _ in range(n):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return 1000 * statistics.median(times)
+
+
+def bench_task(task_id: str, peer_step: Callable[[], None], steps: int, repeats: int, seed: int, **kwargs) -> Row:
+    env = gymnasium.make(task_id, **kwargs)
+    inner = env.unwrapped
+    step = _stepper(env, seed, render=False)
+    renderer = inner._renderer(*inner._obs_key)
+    model, data = inner.model, inner.data
+
+    def raw() -> None:
+        mujoco.mj_step(model, data, nstep=20)
+        mujoco.mj_step(model, data, nstep=20)
+        renderer.render(data)
+
+    ours, peers, raws = [], [], []
+    for _ in range(repeats):  # interleaved blocks
+        ours.append(_rate(step, steps))
+        peers.append(_rate(peer_step, steps))
+        env.reset(seed=seed)
+        raws.append(_rate(raw, steps))
+        env.reset(seed=seed)
+    reset_ms = _median_ms(lambda: env.reset(), 5 * repeats)
+
+    # Everything reset() does except rendering the first observation.
+    reset_state = lambda: inner.new_episode(*inner.distractor_range)  # noqa: E731
+    reset_state_ms = _median_ms(reset_state, 5 * repeats)
+    env.close()
+    rate, peer_rate, raw_rate = (statistics.median(v) for v in (ours, peers, raws))
+    return Row(
+        task=task_id,
+        steps_per_s=rate,
+        peer_steps_per_s=peer_rate,
+        ratio=rate / peer_rate,
+        reset_ms=reset_ms,
+        reset_state_ms=reset_state_ms,
+        raw_ms=1000 / raw_rate,
+        step_ms=1000 / rate,
+        overhead=raw_rate / rate - 1.0,
+    )
+
+
+def format_table(rows: list[Row], peer_reset_ms: float) -> str:
+    lines = [
+        "| task | agent steps/s | Fetch peer steps/s | ratio | reset ms (median) | reset w/o render ms | "
+        "raw MuJoCo ms/step | our ms/step | overhead |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.task} | {r.steps_per_s:.1f} | {r.peer_steps_per_s:.1f} | {r.ratio:.2f}x | {r.reset_ms:.2f} | "
+            f"{r.reset_state_ms:.2f} | {r.raw_ms:.2f} | {r.step_ms:.2f} | {100 * r.overhead:+.1f} % |"
+        )
+    lines.append(f"\nFetch peer ({PEER_ID}, 64x64 render every step): median reset {peer_reset_ms:.2f} ms (no render)")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="sold-envs bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=100, help="agent steps per timed block")
+    parser.add_argument("--repeats", type=int, default=5, help="interleaved blocks per contender")
+    parser.add_argument("--tasks", nargs="*", default=[t.id for t in TASKS])
+    parser.add_argument("--fast-render", action="store_true", help="benchmark with MSAA off")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", help="also write the rows to this JSON file")
+    args = parser.parse_args(argv)
+
+    peer = _peer()
+    peer_step = _stepper(peer, args.seed, render=True)
+    peer_reset_ms = _median_ms(lambda: peer.reset(), 5 * args.repeats)
+    print(
+        f"# env throughput: {platform.node()} ({platform.machine()}, {platform.processor() or 'cpu'}), "
+        f"mujoco {mujoco.__version__}, gymnasium {gymnasium.__version__}, "
+        f"{'MSAA off' if args.fast_render else '4x MSAA'}, {args.repeats} x {args.steps} steps",
+        flush=True,
+    )
+    rows = []
+    for task_id in args.tasks:
+        rows.append(bench_task(task_id, peer_step, args.steps, args.repeats, args.seed, fast_render=args.fast_render))
+        print(f"  {task_id}: {rows[-1].steps_per_s:.1f} agent steps/s", flush=True)
+    peer.close()
+    print(format_table(rows, peer_reset_ms))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"rows": [asdict(r) for r in rows], "peer_reset_ms": peer_reset_ms}, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,137 @@
+"""Off-screen rendering with MuJoCo's low-level API: RGB frames and instance segmentation.
+
+Each ``Renderer`` owns its GL context and makes it current on every call, so renderers of different
+models can be interleaved in one thread (envs.md §8.6). Compared with ``mujoco.Renderer`` it skips the
+150 % font atlas (about 0.1 s per context on a software renderer), writes into a preallocated buffer,
+and sizes the off-screen framebuffer to the image, which keeps the per-frame cost of MSAA small.
+"""
+
+from __future__ import annotations
+
+import atexit
+import weakref
+
+import mujoco
+import numpy as np
+
+_LIVE: weakref.WeakSet[Renderer] = weakref.WeakSet()
+_ATEXIT_REGISTERED = False
+
+
+def live_renderers() -> int:
+    """Number of renderers whose GL resources have not been freed (used by leak tests)."""
+    return sum(1 for r in _LIVE if not r.closed)
+
+
+def _close_all() -> None:
+    for renderer in list(_LIVE):
+        renderer.close()
+
+
+class Renderer:
+    """Renders one model from one camera into (H, W, 3) uint8 frames, or (H, W) segment ids.
+
+    Args:
+        model: the model to draw. ``vis.global_.offwidth/offheight`` and ``vis.quality.offsamples``
+            are set on it, since MuJoCo reads them when the GL resources are created.
+        height, width: image size in pixels.
+        camera: a camera name or id of ``model``.
+        msaa_samples: multisampling (0 turns it off; segmentation always renders without it).
+        segmentation: render segment ids instead of colours.
+        show_group: also draw this geom group, which MuJoCo hides by default (groups 3-5).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        height: int,
+        width: int,
+        camera: str | int,
+        msaa_samples: int = 4,
+        segmentation: bool = False,
+        show_group: int | None = None,
+    ) -> None:
+        global _ATEXIT_REGISTERED
+        self.closed = True
+        cam_id = camera if isinstance(camera, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if not 0 <= cam_id < model.ncam:
+            raise ValueError(f"unknown camera {camera!r}")
+        self.height, self.width = int(height), int(width)
+        self.segmentation = segmentation
+        model.vis.global_.offwidth = self.width
+        model.vis.global_.offheight = self.height
+        model.vis.quality.offsamples = 0 if segmentation else int(msaa_samples)
+        self._gl = mujoco.GLContext(self.width, self.height)
+        self._gl.make_current()
+        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
+        self.closed = False
+        _LIVE.add(self)
+        if not _ATEXIT_REGISTERED:
+            # Registered after MuJoCo's own EGL atexit hook, so it runs first (atexit is LIFO) and
+            # envs that were never closed do not print EGL errors at interpreter exit.
+            atexit.register(_close_all)
+            _ATEXIT_REGISTERED = True
+        self._model = model
+        self._scene = mujoco.MjvScene(model, maxgeom=max(200, 2 * (model.ngeom + model.nsite)))
+        self._option = mujoco.MjvOption()
+        if show_group is not None:
+            self._option.geomgroup[show_group] = 1
+        self._perturb = mujoco.MjvPerturb()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._camera.fixedcamid = cam_id
+        if segmentation:
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._buffer = np.empty((self.height, self.width, 3), dtype=np.uint8)
+
+    def _draw(self, data: mujoco.MjData) -> np.ndarray:
+        if self.closed:
+            raise RuntimeError("render called after close()")
+        mujoco.mjv_updateScene(
+            self._model, data, self._option, self._perturb, self._camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene
+        )
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self._scene, self._con)
+        mujoco.mjr_readPixels(self._buffer, None, self._rect, self._con)
+        return self._buffer
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        """A new upright (H, W, 3) uint8 frame (OpenGL rows are bottom-up, hence the flip)."""
+        return self._draw(data)[::-1].copy()
+
+    def render_objects(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Per-pixel (object type, object id) as two (H, W) int32 arrays; background is (-1, -1)."""
+        if not self.segmentation:
+            raise RuntimeError("this renderer was not created with segmentation=True")
+        pixels = self._draw(data)[::-1].astype(np.int32)
+        segid = pixels[..., 0] + (pixels[..., 1] << 8) + (pixels[..., 2] << 16)  # 0 = nothing drawn
+        n = self._scene.ngeom
+        types = np.full(n + 1, -1, dtype=np.int32)
+        ids = np.full(n + 1, -1, dtype=np.int32)
+        for geom in self._scene.geoms[:n]:
+            if geom.segid >= 0:
+                types[geom.segid + 1] = geom.objtype
+                ids[geom.segid + 1] = geom.objid
+        if segid.max() > n:
+            raise RuntimeError("segmentation frame holds ids that are not in the scene")
+        return types[segid], ids[segid]
+
+    def close(self) -> None:
+        """Free the GL resources; safe to call twice."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self._gl.make_current()
+            self._con.free()
+            self._gl.free()
+        except Exception:
+            pass
+        self._con = None
+        self._gl = None
+
+    def __del__(self) -> None:
+        self.close()

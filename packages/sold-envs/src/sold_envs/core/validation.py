@@ -1,0 +1,49 @@
+"""Argument checks shared by the SOLD envs: clear errors instead of silent wrong results."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+class ResetNeeded(RuntimeError):
+    """``step`` was called before ``reset`` or after the episode ended."""
+
+
+def check_choice(name: str, value: object, choices: Sequence[object]) -> None:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
+
+
+def distractor_range(value: object, allowed: tuple[int, int], task: str) -> tuple[int, int]:
+    """Parse ``num_distractors`` (an int or an inclusive (min, max) pair) and check it against ``allowed``."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        low = high = int(value)
+    elif (
+        isinstance(value, (tuple, list))
+        and len(value) == 2
+        and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in value)
+    ):
+        low, high = int(value[0]), int(value[1])
+    else:
+        raise ValueError(f"num_distractors must be an int or a (min, max) pair of ints, got {value!r}")
+    if not allowed[0] <= low <= high <= allowed[1]:
+        raise ValueError(
+            f"num_distractors={value!r} is outside the range {task} supports: "
+            f"{allowed[0]}..{allowed[1]} (a range must have min <= max)"
+        )
+    return low, high
+
+
+def check_action(action: object, shape: tuple[int, ...]) -> np.ndarray:
+    """Return ``action`` as a float64 array clipped to [-1, 1]; reject wrong shapes and NaN/inf."""
+    try:
+        array = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"action must be numeric with shape {shape}, got {action!r}") from error
+    if array.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action must be finite, got {array.tolist()}")
+    return np.clip(array, -1.0, 1.0)

@@ -1,0 +1,41 @@
+"""Fixtures for the sold-envs tests: envs are always closed, so no GL context outlives its test."""
+
+from __future__ import annotations
+
+import gymnasium
+import pytest
+
+import sold_envs
+
+TASK_IDS = [task.id for task in sold_envs.list_tasks()]
+REACH_IDS = [t for t in TASK_IDS if "/Reach" in t]
+PUSH_IDS = [t for t in TASK_IDS if "/Push" in t]
+PICK_IDS = [t for t in TASK_IDS if "/Pick" in t]
+BLOCK_IDS = PUSH_IDS + PICK_IDS
+
+
+@pytest.fixture
+def make_env():
+    """``make_env(id, **kwargs)`` -> the unwrapped env; every env made is closed after the test."""
+    envs = []
+
+    def make(env_id: str, wrapped: bool = False, **kwargs):
+        env = gymnasium.make(env_id, **kwargs)
+        envs.append(env)
+        return env if wrapped else env.unwrapped
+
+    yield make
+    for env in envs:
+        env.close()
+
+
+def rollout(env, actions, seed):
+    """Reset with ``seed`` and apply ``actions``; return the list of (obs, reward, info) per step."""
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, info)]
+    for action in actions:
+        obs, reward, terminated, truncated, info = env.step(action)
+        out.append((obs, reward, info))
+        if terminated or truncated:
+            break
+    return out
