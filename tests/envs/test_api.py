@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
-from conftest import BLOCK_IDS, PICK_IDS, REACH_IDS, TASK_IDS
+from conftest import BLOCK_IDS, PICK_IDS, REACH_IDS, TASK_IDS, active
 from gymnasium.utils.env_checker import check_env
 
 from sold_envs.core.validation import ResetNeeded
@@ -50,10 +50,17 @@ def test_info_schema(make_env, env_id):
     _, reward, _, _, step_info = env.step(np.zeros(4, np.float32))
     for i in (info, step_info):
         assert INFO_KEYS <= set(i)
-        n = i["num_distractors"] + 1
+        n = i["num_objects"]
+        assert n == i["num_distractors"] + 1
         assert isinstance(i["success"], bool)
-        assert i["object_pos"].shape == (n, 3) and i["object_color_idx"].shape == (n,)
-        assert i["object_rgb"].shape == (n, 3) and np.all((0 <= i["object_rgb"]) & (i["object_rgb"] <= 1))
+        # Fixed shapes (5 rows, active objects first) so that vector envs can stack infos.
+        assert (
+            i["object_pos"].shape == (5, 3) and i["object_color_idx"].shape == (5,) and i["object_rgb"].shape == (5, 3)
+        )
+        assert np.all(np.isinf(i["object_pos"][n:])) and np.all(i["object_color_idx"][n:] == -1)
+        assert np.isfinite(active(i, "object_pos")).all() and np.all(active(i, "object_color_idx") >= 0)
+        rgb = active(i, "object_rgb")
+        assert np.all((0 <= rgb) & (rgb <= 1))
         assert i["target_index"] == 0
         np.testing.assert_array_equal(i["target_pos"], i["object_pos"][0])
         assert ("delta_e_to_red" in i) == ("Relative" in env_id)

@@ -107,12 +107,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    from sold_envs import bench
-
-    return bench.main(args.bench_args)
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sold-envs", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -141,13 +135,18 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--overwrite", action="store_true", help="write into a non-empty folder")
     demo.set_defaults(fn=cmd_demo)
 
-    bench = sub.add_parser("bench", help="throughput against gymnasium-robotics' Fetch (extra args passed on)")
-    bench.add_argument("bench_args", nargs=argparse.REMAINDER)
-    bench.set_defaults(fn=cmd_bench)
+    sub.add_parser(
+        "bench", help="throughput against gymnasium-robotics' Fetch (sold-envs bench --help)", add_help=False
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:  # the benchmark parses its own options
+        from sold_envs import bench
+
+        return bench.main(argv[1:])
     args = build_parser().parse_args(argv)
     if getattr(args, "episodes", 1) < 1:
         raise SystemExit("error: --episodes must be at least 1")

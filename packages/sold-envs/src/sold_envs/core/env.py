@@ -294,21 +294,38 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return self._renderer(camera, height, width, fast).render(self.data)
 
     def _info(self, terms: dict[str, float], state: SceneState) -> dict[str, Any]:
+        """The info schema (envs.md §6.2).
+
+        Per-object arrays always have MAX_OBJECTS rows: this episode's objects first, then padding (inf
+        in float arrays, -1 in index arrays), so that vector envs can stack the infos of episodes with
+        different object counts (Gymnasium assumes fixed shapes; NaN would break its checker).
+        """
         success = self._success(state)
+        n = self._num_objects
         info: dict[str, Any] = {
             "success": success,
             "is_success": success,
             "reward_terms": dict(terms),
             "grip_pos": state.grip,
-            "object_pos": state.objects,
+            "object_pos": _pad(state.objects, n),
             "target_index": state.target_index,
             "target_pos": state.target.copy(),
             "goal_pos": state.goal,
-            "object_color_idx": self._colors.copy(),
-            "object_rgb": colors.PALETTE_RGB[self._colors],
-            "num_distractors": self._num_objects - 1,
+            "object_color_idx": _pad(self._colors, n),
+            "object_rgb": _pad(colors.PALETTE_RGB[self._colors], n),
+            "num_objects": n,
+            "num_distractors": n - 1,
             "gripper_qpos": state.gripper_qpos,
         }
         info.update(self._layout_info)
-        info.update(self.rule.extra_info(self._colors))
+        info.update({key: _pad(value, n) for key, value in self.rule.extra_info(self._colors).items()})
         return info
+
+
+def _pad(values: np.ndarray, n: int) -> np.ndarray:
+    """``values`` ((n, ...) for the active objects) padded to MAX_OBJECTS rows with inf, or -1 for ints."""
+    values = np.asarray(values)
+    fill = -1 if np.issubdtype(values.dtype, np.integer) else np.inf
+    out = np.full((scene.MAX_OBJECTS, *values.shape[1:]), fill, dtype=values.dtype)
+    out[:n] = values
+    return out
