@@ -79,3 +79,12 @@ def test_mujoco_gl_rule_at_import():
     assert _python(code) == "egl"
     assert _python(code, MUJOCO_GL="osmesa") == "osmesa"
     assert _python(code, DISPLAY=":99") == "None"
+
+
+def test_importing_mujoco_first_gives_a_clear_error():
+    code = (
+        "import mujoco, sold_envs, gymnasium\n"
+        "env = gymnasium.make('SOLD/ReachSpecific-v0')\n"
+        "try:\n    env.reset()\nexcept RuntimeError as e:\n    print(e)\n"
+    )
+    assert "import sold_envs first" in _python(code)

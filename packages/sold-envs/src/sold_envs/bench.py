@@ -2,9 +2,10 @@
 
 Per task: agent steps per second (action repeat 2, one observation render per agent step, random
 actions, resets included), the median ``reset()`` time (with and without the first frame's render), and
-our overhead over the raw MuJoCo calls a step makes (two ``mj_step(nstep=20)`` and one render with the
-same renderer). The peer is ``FetchPickAndPlaceDense-v4`` stepping once and rendering 64x64 per step.
-Blocks of steps alternate between the contenders so that machine noise hits both alike.
+our overhead over the raw MuJoCo calls a step makes (two ``mj_step(nstep=20)`` and one render), timed
+inside ``step()`` on the same trajectory. The peer is ``FetchPickAndPlaceDense-v4`` stepping once and
+rendering 64x64 per step. Blocks of steps alternate between the contenders so that machine noise hits
+both alike.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from dataclasses import asdict, dataclass
 
 import gymnasium
 import mujoco
+import numpy as np
 
 from sold_envs.tasks.catalog import TASKS
 
@@ -46,12 +48,17 @@ def _rate(fn: Callable[[], None], n: int) -> float:
 
 
 def _stepper(env: gymnasium.Env, seed: int, render: bool) -> Callable[[], None]:
-    env.action_space.seed(seed)
+    """One agent step per call with seeded random actions; resets (included) at episode ends."""
     env.reset(seed=seed)
+    rng, shape = np.random.default_rng(seed), env.action_space.shape
 
     def step() -> None:
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, size=shape).astype(np.float32))
         if render:
+            # Gymnasium's MujocoRenderer does not make its GL context current before rendering, so after
+            # another env rendered it would draw into that env's context (envs.md §8.6): wrong frames, and
+            # wrong timings. Make it current, as a correct user of several envs must.
+            env.unwrapped.mujoco_renderer.viewer.make_context_current()
             env.render()
         if terminated or truncated:
             env.reset()
@@ -59,11 +66,54 @@ def _stepper(env: gymnasium.Env, seed: int, render: bool) -> Callable[[], None]:
     return step
 
 
+def _step_overhead(env: gymnasium.Env, n: int, seed: int) -> tuple[float, float]:
+    """(ms per ``step()``, ms of it inside the raw MuJoCo calls), on the same trajectory, resets untimed.
+
+    The raw calls are the two ``mujoco.mj_step(nstep=20)`` and the observation render (scene update,
+    GL render, pixel read and flip), timed by wrapping them for the duration of the measurement.
+    """
+    inner = env.unwrapped
+    renderer = inner._renderer(*inner._obs_key)
+    raw = [0.0]
+
+    def timed(fn: Callable) -> Callable:
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                raw[0] += time.perf_counter() - start
+
+        return call
+
+    actions = np.random.default_rng(seed).uniform(-1, 1, size=(n, 4)).astype(np.float32)
+    original_step, original_render = mujoco.mj_step, renderer.render
+    mujoco.mj_step, renderer.render = timed(original_step), timed(original_render)
+    try:
+        elapsed, done = 0.0, True
+        for action in actions:
+            if done:  # resets are not part of the step: drop the raw time they spend
+                before = raw[0]
+                env.reset()
+                raw[0] = before
+            start = time.perf_counter()
+            _, _, terminated, truncated, _ = env.step(action)
+            elapsed += time.perf_counter() - start
+            done = terminated or truncated
+    finally:
+        mujoco.mj_step, renderer.render = original_step, original_render
+    env.reset()  # leave a fresh episode for the next timed block
+    return 1000 * elapsed / n, 1000 * raw[0] / n
+
+
 def _peer() -> gymnasium.Env:
     import gymnasium_robotics
 
     gymnasium.register_envs(gymnasium_robotics)
-    return gymnasium.make(PEER_ID, render_mode="rgb_array", width=64, height=64)
+    env = gymnasium.make(PEER_ID, render_mode="rgb_array", width=64, height=64)
+    env.reset(seed=0)
+    env.render()  # creates the viewer and its GL context
+    return env
 
 
 def _median_ms(fn: Callable[[], object], n: int) -> float:
@@ -79,28 +129,19 @@ def bench_task(task_id: str, peer_step: Callable[[], None], steps: int, repeats:
     env = gymnasium.make(task_id, **kwargs)
     inner = env.unwrapped
     step = _stepper(env, seed, render=False)
-    renderer = inner._renderer(*inner._obs_key)
-    model, data = inner.model, inner.data
-
-    def raw() -> None:
-        mujoco.mj_step(model, data, nstep=20)
-        mujoco.mj_step(model, data, nstep=20)
-        renderer.render(data)
-
-    ours, peers, raws = [], [], []
+    ours, peers, overheads = [], [], []
     for _ in range(repeats):  # interleaved blocks
         ours.append(_rate(step, steps))
         peers.append(_rate(peer_step, steps))
-        env.reset(seed=seed)
-        raws.append(_rate(raw, steps))
-        env.reset(seed=seed)
+        overheads.append(_step_overhead(env, steps, seed))
     reset_ms = _median_ms(lambda: env.reset(), 5 * repeats)
 
     # Everything reset() does except rendering the first observation.
-    reset_state = lambda: inner.new_episode(*inner.distractor_range)  # noqa: E731
-    reset_state_ms = _median_ms(reset_state, 5 * repeats)
+    reset_state_ms = _median_ms(lambda: inner.new_episode(*inner.distractor_range), 5 * repeats)
     env.close()
-    rate, peer_rate, raw_rate = (statistics.median(v) for v in (ours, peers, raws))
+    rate, peer_rate = statistics.median(ours), statistics.median(peers)
+    step_ms = statistics.median(o[0] for o in overheads)
+    raw_ms = statistics.median(o[1] for o in overheads)
     return Row(
         task=task_id,
         steps_per_s=rate,
@@ -108,16 +149,16 @@ def bench_task(task_id: str, peer_step: Callable[[], None], steps: int, repeats:
         ratio=rate / peer_rate,
         reset_ms=reset_ms,
         reset_state_ms=reset_state_ms,
-        raw_ms=1000 / raw_rate,
-        step_ms=1000 / rate,
-        overhead=raw_rate / rate - 1.0,
+        raw_ms=raw_ms,
+        step_ms=step_ms,
+        overhead=statistics.median(o[0] / o[1] - 1.0 for o in overheads),
     )
 
 
 def format_table(rows: list[Row], peer_reset_ms: float) -> str:
     lines = [
         "| task | agent steps/s | Fetch peer steps/s | ratio | reset ms (median) | reset w/o render ms | "
-        "raw MuJoCo ms/step | our ms/step | overhead |",
+        "raw MuJoCo ms/step | our step() ms | overhead |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -149,10 +190,13 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     rows = []
-    for task_id in args.tasks:
-        rows.append(bench_task(task_id, peer_step, args.steps, args.repeats, args.seed, fast_render=args.fast_render))
-        print(f"  {task_id}: {rows[-1].steps_per_s:.1f} agent steps/s", flush=True)
-    peer.close()
+    try:
+        for task_id in args.tasks:
+            row = bench_task(task_id, peer_step, args.steps, args.repeats, args.seed, fast_render=args.fast_render)
+            rows.append(row)
+            print(f"  {task_id}: {row.steps_per_s:.1f} agent steps/s", flush=True)
+    finally:
+        peer.close()
     print(format_table(rows, peer_reset_ms))
     if args.json:
         with open(args.json, "w") as f:

@@ -14,6 +14,8 @@ import weakref
 import mujoco
 import numpy as np
 
+from sold_envs._gl import gl_failure_help
+
 _LIVE: weakref.WeakSet[Renderer] = weakref.WeakSet()
 _ATEXIT_REGISTERED = False
 
@@ -61,9 +63,12 @@ class Renderer:
         model.vis.global_.offwidth = self.width
         model.vis.global_.offheight = self.height
         model.vis.quality.offsamples = 0 if segmentation else int(msaa_samples)
-        self._gl = mujoco.GLContext(self.width, self.height)
-        self._gl.make_current()
-        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50.value)
+        try:
+            self._gl = mujoco.GLContext(self.width, self.height)
+            self._gl.make_current()
+            self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50.value)
+        except Exception as error:  # mujoco.FatalError, or the GL backend's own error types
+            raise RuntimeError(gl_failure_help()) from error
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
         self.closed = False
         _LIVE.add(self)

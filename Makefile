@@ -1,0 +1,45 @@
+# Two set-up commands (README): `make demo` installs sold-envs and renders a scripted-policy video of
+# every task into a new run folder; `make test` installs tox and runs the test matrix. Both work on a
+# fresh machine with Python 3.11 and network access to PyPI.
+PY      ?= python3
+VENV    ?= .venv
+TOOLS   ?= .venv-tools
+RUN     ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
+export MUJOCO_GL ?= egl
+
+.PHONY: demo install test test-slow lint bench gallery clean
+
+demo: install
+	$(VENV)/bin/sold-envs demo --out $(RUN)
+
+install: $(VENV)/.installed
+
+$(VENV)/.installed: constraints.txt packages/sold-envs/pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -c constraints.txt -e packages/sold-envs pytest
+	touch $@
+
+$(TOOLS)/.installed:
+	$(PY) -m venv $(TOOLS)
+	$(TOOLS)/bin/pip install -q 'tox>=4.20,<5' 'ruff==0.17.7'
+	touch $@
+
+test: $(TOOLS)/.installed
+	$(TOOLS)/bin/tox run
+
+test-slow: install  # the checks marked slow (minutes), in the demo venv
+	$(VENV)/bin/pytest -q -m slow tests
+
+lint: $(TOOLS)/.installed
+	$(TOOLS)/bin/ruff check .
+	$(TOOLS)/bin/ruff format --check .
+
+bench: install
+	$(VENV)/bin/python benchmarks/env_throughput.py
+
+gallery: install
+	$(VENV)/bin/sold-envs gallery --out docs/gallery.png
+
+clean:
+	rm -rf $(VENV) $(TOOLS) .tox
