@@ -152,5 +152,5 @@ def test_malformed_eval_and_run_info_are_rejected(tmp_path):
     with pytest.raises(SchemaError, match="success_rate"):
         writer.eval(bad)
     assert not (tmp_path / "evals.jsonl").exists()  # nothing was written
-    with pytest.raises(SchemaError, match="no run.json"):
+    with pytest.raises(SchemaError, match=r"no run\.json"):
         read_run(tmp_path / "missing")
