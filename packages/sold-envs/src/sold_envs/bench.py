@@ -155,6 +155,44 @@ def bench_task(task_id: str, peer_step: Callable[[], None], steps: int, repeats:
     )
 
 
+def reset_profile(task_id: str, repeats: int = 40) -> dict[str, float]:
+    """Median ms of each part of ``reset()``: the scene draw, then the render split into scene update,
+    GL command submission, rasterisation (``glFinish``) and pixel read-back; with and without MSAA."""
+    from OpenGL import GL
+
+    out: dict[str, float] = {}
+    for fast in (False, True):
+        env = gymnasium.make(task_id, fast_render=fast)
+        inner = env.unwrapped
+        env.reset(seed=0)
+        renderer = inner._renderer(*inner._obs_key)
+        parts: dict[str, list[float]] = {k: [] for k in ("scene", "update", "submit", "rasterise", "read")}
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            inner.new_episode(*inner.distractor_range)
+            t1 = time.perf_counter()
+            mujoco.mjv_updateScene(
+                inner.model, inner.data, renderer._option, renderer._perturb, renderer._camera,
+                mujoco.mjtCatBit.mjCAT_ALL, renderer._scene,
+            )  # fmt: skip
+            renderer._gl.make_current()
+            t2 = time.perf_counter()
+            mujoco.mjr_render(renderer._rect, renderer._scene, renderer._con)
+            t3 = time.perf_counter()
+            GL.glFinish()
+            t4 = time.perf_counter()
+            mujoco.mjr_readPixels(renderer._buffer, None, renderer._rect, renderer._con)
+            renderer._buffer[::-1].copy()
+            t5 = time.perf_counter()
+            for key, a, b in (("scene", t0, t1), ("update", t1, t2), ("submit", t2, t3), ("rasterise", t3, t4),
+                              ("read", t4, t5)):  # fmt: skip
+                parts[key].append(1000 * (b - a))
+        label = "no MSAA" if fast else "4x MSAA"
+        out.update({f"{label} {k}": statistics.median(v) for k, v in parts.items()})
+        env.close()
+    return out
+
+
 def format_table(rows: list[Row], peer_reset_ms: float) -> str:
     lines = [
         "| task | agent steps/s | Fetch peer steps/s | ratio | reset ms (median) | reset w/o render ms | "
@@ -178,7 +216,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fast-render", action="store_true", help="benchmark with MSAA off")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", help="also write the rows to this JSON file")
+    parser.add_argument("--profile-reset", metavar="TASK", help="only print where reset() spends its time")
     args = parser.parse_args(argv)
+    if args.profile_reset:
+        for key, value in reset_profile(args.profile_reset).items():
+            print(f"{key:<22} {value:7.3f} ms")
+        return 0
 
     peer = _peer()
     peer_step = _stepper(peer, args.seed, render=True)
