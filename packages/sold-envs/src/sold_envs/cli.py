@@ -20,9 +20,11 @@ def _progress(total: int, desc: str):
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    width = max(len(t.id) for t in sold_envs.list_tasks())
+    width = max(len(t.id) for t in (*sold_envs.list_tasks(), *sold_envs.list_wrappers()))
     for task in sold_envs.list_tasks():
         print(f"{task.id:<{width}}  {task.description}")
+    for wrapper in sold_envs.list_wrappers():
+        print(f"{wrapper.id:<{width}}  {wrapper.description} [needs sold-envs[{wrapper.extra}]]")
     return 0
 
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import gymnasium
 
+from sold_envs.suites.catalog import WRAPPERS
 from sold_envs.tasks.catalog import TASKS
 
 NAMESPACE = "SOLD"
@@ -24,9 +25,9 @@ class UnknownEnvError(gymnasium.error.Error, KeyError):
 
 
 def register_all() -> None:
-    for task in TASKS:
-        if task.id not in gymnasium.registry:
-            gymnasium.register(id=task.id, entry_point=task.entry_point, kwargs=task.kwargs)
+    for spec in (*TASKS, *WRAPPERS):
+        if spec.id not in gymnasium.registry:
+            gymnasium.register(id=spec.id, entry_point=spec.entry_point, kwargs=spec.kwargs)
 
 
 def registered_ids() -> list[str]:

@@ -34,13 +34,17 @@ class Renderer:
     """Renders one model from one camera into (H, W, 3) uint8 frames, or (H, W) segment ids.
 
     Args:
-        model: the model to draw. ``vis.global_.offwidth/offheight`` and ``vis.quality.offsamples``
-            are set on it, since MuJoCo reads them when the GL resources are created.
+        model: the model to draw. Its off-screen buffer size, MSAA samples and shadow map size are read
+            by MuJoCo when the GL resources are created; they are set for that moment and restored.
         height, width: image size in pixels.
         camera: a camera name or id of ``model``.
-        msaa_samples: multisampling (0 turns it off; segmentation always renders without it).
+        msaa_samples: multisampling samples (0 turns it off); ``None`` keeps the model's setting.
+            Segmentation always renders without it.
+        shadow_size: shadow map size (0 turns shadows off); ``None`` keeps the model's setting.
+        scene_flags: MuJoCo render flags (``mjtRndFlag``) to set, e.g. reflections or the skybox off.
         segmentation: render segment ids instead of colours.
         show_group: also draw this geom group, which MuJoCo hides by default (groups 3-5).
+        flip: flip frames vertically (Meta-World's corner cameras are upside down in image order).
     """
 
     def __init__(
@@ -49,9 +53,12 @@ class Renderer:
         height: int,
         width: int,
         camera: str | int,
-        msaa_samples: int = 4,
+        msaa_samples: int | None = 4,
+        shadow_size: int | None = None,
+        scene_flags: dict[int, bool] | None = None,
         segmentation: bool = False,
         show_group: int | None = None,
+        flip: bool = False,
     ) -> None:
         global _ATEXIT_REGISTERED
         self.closed = True
@@ -59,16 +66,24 @@ class Renderer:
         if not 0 <= cam_id < model.ncam:
             raise ValueError(f"unknown camera {camera!r}")
         self.height, self.width = int(height), int(width)
-        self.segmentation = segmentation
-        model.vis.global_.offwidth = self.width
-        model.vis.global_.offheight = self.height
-        model.vis.quality.offsamples = 0 if segmentation else int(msaa_samples)
+        self.segmentation, self.flip = segmentation, flip
+        vis = model.vis
+        saved = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples, vis.quality.shadowsize)
+        vis.global_.offwidth, vis.global_.offheight = self.width, self.height
+        if segmentation:
+            vis.quality.offsamples = 0  # blended ids at edges would decode to wrong objects
+        elif msaa_samples is not None:
+            vis.quality.offsamples = int(msaa_samples)
+        if shadow_size is not None:
+            vis.quality.shadowsize = int(shadow_size)
         try:
             self._gl = mujoco.GLContext(self.width, self.height)
             self._gl.make_current()
             self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50.value)
         except Exception as error:  # mujoco.FatalError, or the GL backend's own error types
             raise RuntimeError(gl_failure_help()) from error
+        finally:
+            vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples, vis.quality.shadowsize = saved
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
         self.closed = False
         _LIVE.add(self)
@@ -86,6 +101,8 @@ class Renderer:
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._camera.fixedcamid = cam_id
+        for flag, value in (scene_flags or {}).items():
+            self._scene.flags[flag] = value
         if segmentation:
             self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
             self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
@@ -104,14 +121,16 @@ class Renderer:
         return self._buffer
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
-        """A new upright (H, W, 3) uint8 frame (OpenGL rows are bottom-up, hence the flip)."""
-        return self._draw(data)[::-1].copy()
+        """A new (H, W, 3) uint8 frame in image order (OpenGL rows are bottom-up), flipped if asked."""
+        pixels = self._draw(data)
+        return pixels.copy() if self.flip else pixels[::-1].copy()
 
     def render_objects(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Per-pixel (object type, object id) as two (H, W) int32 arrays; background is (-1, -1)."""
         if not self.segmentation:
             raise RuntimeError("this renderer was not created with segmentation=True")
-        pixels = self._draw(data)[::-1].astype(np.int32)
+        pixels = self._draw(data)
+        pixels = (pixels if self.flip else pixels[::-1]).astype(np.int32)
         segid = pixels[..., 0] + (pixels[..., 1] << 8) + (pixels[..., 2] << 16)  # 0 = nothing drawn
         n = self._scene.ngeom
         types = np.full(n + 1, -1, dtype=np.int32)
