@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from sold_envs.core import colors, robot, scene, validation
+from sold_envs.core.info import build_info
 from sold_envs.core.occlusion import occluded_static_geoms
 from sold_envs.core.rendering import Renderer
 from sold_envs.core.segmentation import SegmentationLabels
@@ -24,7 +25,6 @@ from sold_envs.tasks.targets import TARGET_RULES, Specific, TargetRule
 
 POSITION_STEP = 0.05  # metres of mocap motion per simulator step for a full action (envs.md §4.1)
 CULLED_GROUP = 4  # static geoms hidden from the observation camera (see sold_envs.core.occlusion)
-MIN_IMAGE_SIZE = 16
 
 
 class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
@@ -70,12 +70,8 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         validation.check_choice("target", target, list(TARGET_RULES))
         validation.check_choice("reward_type", reward_type, ["dense", "sparse"])
         validation.check_choice("render_mode", render_mode, [None, *self.metadata["render_modes"]])
-        if not isinstance(action_repeat, (int, np.integer)) or action_repeat < 1 or self.horizon % action_repeat:
-            raise ValueError(
-                f"action_repeat must be a positive int dividing the {self.horizon}-step horizon, got {action_repeat!r}"
-            )
-        if not isinstance(image_size, (int, np.integer)) or image_size < MIN_IMAGE_SIZE:
-            raise ValueError(f"image_size must be an int >= {MIN_IMAGE_SIZE}, got {image_size!r}")
+        self.action_repeat = validation.action_repeat(action_repeat, self.horizon)
+        image_size = validation.image_size("image_size", image_size)
         rule_class = TARGET_RULES[target]
         if rule_class is Specific:
             self.rule: TargetRule = Specific(distinct=bool(distinct_distractor_colors))
@@ -92,11 +88,10 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             self.rule.allowed_distractors,
             self.task_name,
         )
-        self.action_repeat = int(action_repeat)
         self.max_episode_steps = self.horizon // self.action_repeat  # agent steps, for adapters
         self.reward_type = reward_type
         self.render_mode = render_mode
-        self.metadata = {**type(self).metadata, "render_fps": 1.0 / (scene.N_SUBSTEPS * 0.002 * self.action_repeat)}
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / (scene.SIM_DT * self.action_repeat)}
 
         self._template = scene.scene_template(self.object_kind)
         self.model = self._template.new_model()
@@ -113,15 +108,16 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         )
         self.labels = SegmentationLabels(self.model)
         self._renderers: dict[tuple[str, int, int, bool], Renderer] = {}
-        self._obs_key = (camera, int(image_size), int(image_size), bool(fast_render))
-        self._render_size = (render_size, render_size) if np.isscalar(render_size) else tuple(render_size)
-        if len(self._render_size) != 2 or min(self._render_size) < MIN_IMAGE_SIZE:
-            raise ValueError(f"render_size must be an int or (height, width) >= {MIN_IMAGE_SIZE}, got {render_size!r}")
+        self._obs_key = (camera, image_size, image_size, bool(fast_render))
+        sizes = (render_size, render_size) if np.isscalar(render_size) else tuple(render_size)
+        if len(sizes) != 2:
+            raise ValueError(f"render_size must be an int or (height, width), got {render_size!r}")
+        self._render_size = tuple(validation.image_size("render_size", v) for v in sizes)
 
         self.observation_space = gymnasium.spaces.Box(0, 255, (image_size, image_size, 3), np.uint8)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self._block_contype = self.model.geom_contype.copy()
-        self._block_conaffinity = self.model.geom_conaffinity.copy()
+        self._contype0 = self.model.geom_contype.copy()
+        self._conaffinity0 = self.model.geom_conaffinity.copy()
         self._sim_step: int | None = None  # None until the first reset
         self._num_objects = 0
         self._colors = np.zeros(0, dtype=int)
@@ -266,8 +262,8 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                 d.qvel[ids.object_dof[i] : ids.object_dof[i] + 6] = 0.0
                 m.geom_group[geom] = group
                 m.geom_rgba[geom] = (*rgb[i], 1.0) if active else (0.0, 0.0, 0.0, 0.0)
-                m.geom_contype[geom] = self._block_contype[geom] if active else 0
-                m.geom_conaffinity[geom] = self._block_conaffinity[geom] if active else 0
+                m.geom_contype[geom] = self._contype0[geom] if active else 0
+                m.geom_conaffinity[geom] = self._conaffinity0[geom] if active else 0
                 m.body_gravcomp[body] = 0.0 if active else 1.0  # parked blocks float, out of view
         if ids.goal_site >= 0:
             m.site_pos[ids.goal_site] = self._goal
@@ -294,38 +290,10 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return self._renderer(camera, height, width, fast).render(self.data)
 
     def _info(self, terms: dict[str, float], state: SceneState) -> dict[str, Any]:
-        """The info schema (envs.md §6.2).
-
-        Per-object arrays always have MAX_OBJECTS rows: this episode's objects first, then padding (inf
-        in float arrays, -1 in index arrays), so that vector envs can stack the infos of episodes with
-        different object counts (Gymnasium assumes fixed shapes; NaN would break its checker).
-        """
-        success = self._success(state)
-        n = self._num_objects
-        info: dict[str, Any] = {
-            "success": success,
-            "is_success": success,
-            "reward_terms": dict(terms),
-            "grip_pos": state.grip,
-            "object_pos": _pad(state.objects, n),
-            "target_index": state.target_index,
-            "target_pos": state.target.copy(),
-            "goal_pos": state.goal,
-            "object_color_idx": _pad(self._colors, n),
-            "object_rgb": _pad(colors.PALETTE_RGB[self._colors], n),
-            "num_objects": n,
-            "num_distractors": n - 1,
-            "gripper_qpos": state.gripper_qpos,
-        }
-        info.update(self._layout_info)
-        info.update({key: _pad(value, n) for key, value in self.rule.extra_info(self._colors).items()})
-        return info
-
-
-def _pad(values: np.ndarray, n: int) -> np.ndarray:
-    """``values`` ((n, ...) for the active objects) padded to MAX_OBJECTS rows with inf, or -1 for ints."""
-    values = np.asarray(values)
-    fill = -1 if np.issubdtype(values.dtype, np.integer) else np.inf
-    out = np.full((scene.MAX_OBJECTS, *values.shape[1:]), fill, dtype=values.dtype)
-    out[:n] = values
-    return out
+        return build_info(
+            state,
+            terms,
+            self._success(state),
+            self._colors,
+            extra={**self._layout_info, **self.rule.extra_info(self._colors)},
+        )

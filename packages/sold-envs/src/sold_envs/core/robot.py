@@ -21,6 +21,7 @@ MOCAP_BODY = "robot0:mocap"
 FINGER_JOINTS = ("robot0:r_gripper_finger_joint", "robot0:l_gripper_finger_joint")
 BASE_SLIDES = {"robot0:slide0": 0.405, "robot0:slide1": 0.48, "robot0:slide2": 0.0}  # envs.md §3
 
+TIMESTEP = 0.002  # MuJoCo step of the Fetch envs (seconds)
 HIDDEN_GROUP = 5  # a geom/site group that the renderers never draw (groups 3-5 are off by default)
 FINGER_RANGE = (0.0, 0.0625)  # the SOLD fork opens each finger to 6.25 cm (gymnasium-robotics: 5 cm)
 FINGER_HALF_SIZE = (0.05775, 0.021, 0.02025)
@@ -31,7 +32,7 @@ FINGER_RGBA = (0.1, 0.1, 0.1, 1.0)
 # env (position servos, kp 30000, ctrl in [0, 0.2]; envs.md §4.2), and the robot from the package.
 _TOP_LEVEL = """<mujoco model="sold-fetch">
   <compiler angle="radian" meshdir="{meshdir}" texturedir="{texturedir}"/>
-  <option timestep="0.002"><flag warmstart="enable"/></option>
+  <option timestep="{timestep}"><flag warmstart="enable"/></option>
   <include file="{shared}"/>
   <worldbody><include file="{robot}"/></worldbody>
   <actuator>
@@ -68,6 +69,7 @@ def fetch_spec() -> mujoco.MjSpec:
     """An MjSpec of the patched Fetch robot with its finger actuators; the scene is added by the caller."""
     root = fetch_assets_dir()
     xml = _TOP_LEVEL.format(
+        timestep=TIMESTEP,
         meshdir=root / "stls" / "fetch",
         texturedir=root / "textures",
         shared=root / "fetch" / "shared.xml",

@@ -27,7 +27,8 @@ TABLE_TOP_Z = TABLE_POS[2] + TABLE_HALF_SIZE[2]  # 0.40
 SPHERE_RADIUS = 0.04  # Reach targets and distractors, and the Push/Pick goal marker
 BLOCK_HALF_SIZE = 0.045  # 9 cm cubes
 BLOCK_MASS = 2.0
-N_SUBSTEPS = 20  # one simulator step = 20 x 2 ms = 0.04 s
+N_SUBSTEPS = 20  # one simulator step = 20 MuJoCo steps of 2 ms
+SIM_DT = N_SUBSTEPS * robot.TIMESTEP  # 0.04 s
 GRIPPER_EXTRA_HEIGHT = 0.2
 SETTLE_OFFSET = np.array([-0.498, 0.005, -0.431 + GRIPPER_EXTRA_HEIGHT])  # mocap start, from the grip site
 GRIPPER_DOWN_QUAT = np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(2.0)  # fingers pointing down (wxyz)

@@ -16,6 +16,20 @@ def check_choice(name: str, value: object, choices: Sequence[object]) -> None:
         raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
 
 
+def action_repeat(value: object, horizon: int) -> int:
+    """A positive int that divides the episode's ``horizon`` (in simulator steps)."""
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1 or horizon % value:
+        raise ValueError(f"action_repeat must be a positive int dividing the {horizon}-step horizon, got {value!r}")
+    return int(value)
+
+
+def image_size(name: str, value: object, minimum: int = 16) -> int:
+    """A square image size in pixels, at least ``minimum``."""
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+    return int(value)
+
+
 def distractor_range(value: object, allowed: tuple[int, int], task: str) -> tuple[int, int]:
     """Parse ``num_distractors`` (an int or an inclusive (min, max) pair) and check it against ``allowed``."""
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):

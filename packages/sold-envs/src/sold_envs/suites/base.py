@@ -14,7 +14,6 @@ import mujoco
 import numpy as np
 
 from sold_envs.core import validation
-from sold_envs.core.env import MIN_IMAGE_SIZE
 from sold_envs.core.rendering import Renderer
 
 
@@ -43,18 +42,13 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     ) -> None:
         super().__init__()
         validation.check_choice("render_mode", render_mode, [None, "rgb_array"])
-        if not isinstance(action_repeat, (int, np.integer)) or action_repeat < 1 or horizon % action_repeat:
-            raise ValueError(
-                f"action_repeat must be a positive int dividing the {horizon}-step horizon, got {action_repeat!r}"
-            )
-        for name, size in (("image_size", image_size), ("render_size", render_size)):
-            if not isinstance(size, (int, np.integer)) or size < MIN_IMAGE_SIZE:
-                raise ValueError(f"{name} must be an int >= {MIN_IMAGE_SIZE}, got {size!r}")
-        self.action_repeat = int(action_repeat)
+        self.action_repeat = validation.action_repeat(action_repeat, horizon)
+        image_size = validation.image_size("image_size", image_size)
+        render_size = validation.image_size("render_size", render_size)
         self.horizon = int(horizon)  # simulator steps
         self.max_episode_steps = self.horizon // self.action_repeat
         self.render_mode = render_mode
-        self.image_size, self.render_size = int(image_size), int(render_size)
+        self.image_size, self.render_size = image_size, render_size
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / (control_dt * self.action_repeat)}
         self.observation_space = gymnasium.spaces.Box(0, 255, (image_size, image_size, 3), np.uint8)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (action_dim,), np.float32)
