@@ -19,7 +19,9 @@ def run(*args: str, check: bool = True) -> subprocess.CompletedProcess:
 
 def test_list():
     out = run("list").stdout.splitlines()
-    assert len(out) == 8 and out[0].startswith("SOLD/ReachSpecific-v0 ") and "red sphere" in out[0]
+    assert len(out) == 14  # the eight tasks, then the six dm_control / Meta-World ids
+    assert out[0].startswith("SOLD/ReachSpecific-v0 ") and "red sphere" in out[0]
+    assert out[8].startswith("SOLD/DMC-CartpoleBalance-v0 ") and "sold-envs[dmc]" in out[8]
 
 
 def test_play_writes_a_video(tmp_path):
@@ -56,7 +58,7 @@ def test_demo_refuses_a_non_empty_folder(tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (("play", "SOLD/Nope-v0"), "Valid ids: SOLD/PickDistinct-v0"),
+        (("play", "SOLD/Nope-v0"), "SOLD/PickDistinct-v0, SOLD/PickSpecific-v0"),
         (("play", "SOLD/ReachSpecific-v0", "--out", "x.gif"), ".mp4"),
         (("play", "SOLD/ReachSpecific-v0", "--episodes", "0"), "at least 1"),
         (("play", "SOLD/ReachSpecific-v0", "--policy", "smart"), "invalid choice"),
