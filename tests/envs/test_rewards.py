@@ -90,3 +90,18 @@ def test_manipulation_terms(make_env, env_id):
     assert set(info["reward_terms"]) == {"goal", "grip"}
     assert 0 < info["reward_terms"]["grip"] <= 0.1 and 0 < info["reward_terms"]["goal"] <= 0.9
     assert not info["success"]  # goals start >= 10.36 cm from every block (envs.md §3.1)
+
+
+@pytest.mark.parametrize("offset, expected", [(-1e-9, True), (0.0, False), (1e-9, False)])
+def test_success_flips_at_5cm_in_the_env(make_env, offset, expected):
+    """Put the Reach target 5 cm (+- 1 nm) from where the gripper will be after one step."""
+    env = make_env("SOLD/ReachSpecific-v0", fast_render=True)
+    action = np.array([0.3, -0.2, 0.1, 0.0])
+    env.reset(seed=4)
+    grip = env.step(action)[4]["grip_pos"]  # the arm's motion does not depend on the (visual) sphere
+    env.reset(seed=4)
+    env.model.site_pos[env.ids.object_sites[0]] = grip + np.array([0.0, 0.0, 0.05 + offset])
+    _, reward, _, _, info = env.step(action)
+    np.testing.assert_array_equal(info["grip_pos"], grip)
+    assert np.linalg.norm(info["target_pos"] - info["grip_pos"]) == pytest.approx(0.05 + offset, abs=1e-15)
+    assert info["success"] is expected
