@@ -101,7 +101,7 @@ def test_success_flips_at_5cm_in_the_env(make_env, offset, expected):
     grip = env.step(action)[4]["grip_pos"]  # the arm's motion does not depend on the (visual) sphere
     env.reset(seed=4)
     env.model.site_pos[env.ids.object_sites[0]] = grip + np.array([0.0, 0.0, 0.05 + offset])
-    _, reward, _, _, info = env.step(action)
+    info = env.step(action)[4]
     np.testing.assert_array_equal(info["grip_pos"], grip)
     assert np.linalg.norm(info["target_pos"] - info["grip_pos"]) == pytest.approx(0.05 + offset, abs=1e-15)
     assert info["success"] is expected
