@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
-from conftest import BLOCK_IDS, PICK_IDS, REACH_IDS, TASK_IDS, active
+from envs_helpers import BLOCK_IDS, PICK_IDS, REACH_IDS, TASK_IDS, active
 from gymnasium.utils.env_checker import check_env
 
 from sold_envs.core.validation import ResetNeeded

@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import active
+from envs_helpers import active
 
 from sold_envs.core import colors
 from sold_envs.tasks.targets import Distinct, DistinctGroups, Specific, SpecificRelative

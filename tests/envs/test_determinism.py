@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TASK_IDS, rollout
+from envs_helpers import TASK_IDS, rollout
 
 
 @pytest.mark.parametrize("env_id", TASK_IDS)

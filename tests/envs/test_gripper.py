@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PICK_IDS, PUSH_IDS, REACH_IDS
+from envs_helpers import PICK_IDS, PUSH_IDS, REACH_IDS
 
 from sold_envs.policies import PickPolicy
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PICK_IDS, PUSH_IDS, REACH_IDS, TASK_IDS, record_rate
+from envs_helpers import PICK_IDS, PUSH_IDS, REACH_IDS, TASK_IDS, record_rate
 
 from sold_envs.rollout import play_many
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import BLOCK_IDS, REACH_IDS, TASK_IDS, rollout
+from envs_helpers import BLOCK_IDS, REACH_IDS, TASK_IDS, rollout
 
 from sold_envs.tasks import rewards
 

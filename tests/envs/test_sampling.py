@@ -7,7 +7,7 @@ import collections
 import mujoco
 import numpy as np
 import pytest
-from conftest import BLOCK_IDS, PICK_IDS, PUSH_IDS, REACH_IDS, active
+from envs_helpers import BLOCK_IDS, PICK_IDS, PUSH_IDS, REACH_IDS, active
 
 from sold_envs.core import sampling, scene
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import BLOCK_IDS, REACH_IDS, TASK_IDS, active
+from envs_helpers import BLOCK_IDS, REACH_IDS, TASK_IDS, active
 
 from sold_envs.core import segmentation as seg
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
-from conftest import count_renders, interleaved_equals_alone, require, run_info
 from gymnasium.utils.env_checker import check_env
+from suite_helpers import count_renders, interleaved_equals_alone, require, run_info
 
 from sold_envs.protocol import EpisodeRecorder, RunWriter
 from sold_envs.protocol.schema import read_run
@@ -14,19 +14,6 @@ from sold_envs.protocol.schema import read_run
 require("metaworld", "metaworld")
 
 IDS = [("SOLD/MW-ButtonPress-v0", {}), ("SOLD/MW-Hammer-v0", {}), ("SOLD/MW-v0", {"task": "drawer-open-v3"})]
-
-
-@pytest.fixture
-def make():
-    envs = []
-
-    def _make(env_id, **kwargs):
-        envs.append(gymnasium.make(env_id, **kwargs))
-        return envs[-1]
-
-    yield _make
-    for env in envs:
-        env.close()
 
 
 @pytest.mark.parametrize("env_id, kwargs", IDS)

@@ -167,12 +167,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self._sim_step = 0
 
     def step(self, action):
-        if self._sim_step is None:
-            raise validation.ResetNeeded("call reset() before step()")
-        if self._sim_step >= self.horizon:
-            raise validation.ResetNeeded(
-                f"the episode ended after {self.max_episode_steps} agent steps (truncated=True); call reset()"
-            )
+        validation.check_can_step(self._sim_step, self.horizon, self.max_episode_steps)
         action = validation.check_action(action, self.action_space.shape)
         totals: dict[str, float] = {}
         for _ in range(self.action_repeat):

@@ -11,6 +11,14 @@ class ResetNeeded(RuntimeError):
     """``step`` was called before ``reset`` or after the episode ended."""
 
 
+def check_can_step(sim_step: int | None, horizon: int, max_episode_steps: int) -> None:
+    """Refuse a step before the first reset (``sim_step`` None) or after the episode's last step."""
+    if sim_step is None:
+        raise ResetNeeded("call reset() before step()")
+    if sim_step >= horizon:
+        raise ResetNeeded(f"the episode ended after {max_episode_steps} agent steps (truncated=True); call reset()")
+
+
 def check_choice(name: str, value: object, choices: Sequence[object]) -> None:
     if value not in choices:
         raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")

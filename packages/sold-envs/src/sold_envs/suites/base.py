@@ -81,12 +81,7 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return self._frame(self.image_size), info
 
     def step(self, action):
-        if self._sim_step is None:
-            raise validation.ResetNeeded("call reset() before step()")
-        if self._sim_step >= self.horizon:
-            raise validation.ResetNeeded(
-                f"the episode ended after {self.max_episode_steps} agent steps (truncated=True); call reset()"
-            )
+        validation.check_can_step(self._sim_step, self.horizon, self.max_episode_steps)
         action = validation.check_action(action, self.action_space.shape)
         total, terminated = 0.0, False
         for _ in range(self.action_repeat):
