@@ -72,10 +72,15 @@ def test_create_close_cycles_leak_nothing():
     assert _rss_mb() - rss < 60, f"RSS grew by {_rss_mb() - rss:.0f} MB over 180 create/close cycles"
 
 
-def test_closing_twice_and_rendering_after_close():
-    env = gymnasium.make("SOLD/ReachSpecific-v0")
+def test_closing_twice_and_using_a_closed_env():
+    env = gymnasium.make("SOLD/ReachSpecific-v0", render_mode="rgb_array")
     env.reset(seed=0)
+    env.render()
     before = rendering.live_renderers()
     env.close()
     env.close()
-    assert rendering.live_renderers() == before - 1
+    assert rendering.live_renderers() == before - 2  # the observation and the render() renderers
+    for use in (lambda: env.reset(seed=0), env.render):
+        with pytest.raises(RuntimeError, match="closed"):
+            use()
+    assert rendering.live_renderers() == before - 2  # no GL context was created again

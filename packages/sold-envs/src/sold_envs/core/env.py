@@ -108,6 +108,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         )
         self.labels = SegmentationLabels(self.model)
         self._renderers: dict[tuple[str, int, int, bool], Renderer] = {}
+        self._closed = False
         self._obs_key = (camera, image_size, image_size, bool(fast_render))
         sizes = (render_size, render_size) if np.isscalar(render_size) else tuple(render_size)
         if len(sizes) != 2:
@@ -194,6 +195,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return self.labels.label(types, ids)
 
     def close(self) -> None:
+        self._closed = True
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()
@@ -266,6 +268,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     # ----- observation and info --------------------------------------------------------------------
     def _renderer(self, camera: str, height: int, width: int, fast: bool, segmentation: bool = False) -> Renderer:
         key = (camera, height, width, fast) if not segmentation else (camera, height, width, "segmentation")
+        validation.check_open(self._closed)
         renderer = self._renderers.get(key)
         if renderer is None:
             renderer = Renderer(

@@ -11,6 +11,12 @@ class ResetNeeded(RuntimeError):
     """``step`` was called before ``reset`` or after the episode ended."""
 
 
+def check_open(closed: bool) -> None:
+    """Refuse to render (and so to reset or step) once ``close()`` freed the renderers."""
+    if closed:
+        raise RuntimeError("this env was closed; make a new one")
+
+
 def check_can_step(sim_step: int | None, horizon: int, max_episode_steps: int) -> None:
     """Refuse a step before the first reset (``sim_step`` None) or after the episode's last step."""
     if sim_step is None:

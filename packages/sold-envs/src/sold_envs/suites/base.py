@@ -53,6 +53,7 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.observation_space = gymnasium.spaces.Box(0, 255, (image_size, image_size, 3), np.uint8)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (action_dim,), np.float32)
         self._renderers: dict[int, Renderer] = {}
+        self._closed = False
         self._sim_step: int | None = None
 
     # ----- hooks -----------------------------------------------------------------------------------
@@ -98,11 +99,13 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return self._frame(self.render_size) if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:
+        self._closed = True
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()
 
     def _frame(self, size: int) -> np.ndarray:
+        validation.check_open(self._closed)
         if size not in self._renderers:
             self._renderers[size] = self._new_renderer(size)
         return self._renderers[size].render(self.data)
