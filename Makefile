@@ -7,7 +7,7 @@ TOOLS   ?= .venv-tools
 RUN     ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
 export MUJOCO_GL ?= egl
 
-.PHONY: demo install test test-slow lint bench gallery clean
+.PHONY: demo install install-agent test test-slow lint bench bench-agent gallery clean
 
 demo: install
 	$(VENV)/bin/sold-envs demo --out $(RUN)
@@ -20,6 +20,12 @@ $(VENV)/.installed: constraints.txt packages/sold-envs/pyproject.toml
 	$(VENV)/bin/pip install -q -c constraints.txt -e packages/sold-envs pytest
 	touch $@
 
+install-agent: $(VENV)/.installed-agent  # sold-agent (and torch's CPU build) into the same venv
+
+$(VENV)/.installed-agent: $(VENV)/.installed packages/sold-agent/pyproject.toml
+	$(VENV)/bin/pip install -q -c constraints.txt -e packages/sold-envs -e packages/sold-agent
+	touch $@
+
 $(TOOLS)/.installed:
 	$(PY) -m venv $(TOOLS)
 	$(TOOLS)/bin/pip install -q 'tox>=4.20,<5' 'ruff==0.17.7'
@@ -28,7 +34,7 @@ $(TOOLS)/.installed:
 test: $(TOOLS)/.installed
 	$(TOOLS)/bin/tox run
 
-test-slow: install  # the checks marked slow (minutes), in the demo venv
+test-slow: install-agent  # the checks marked slow (minutes), in the demo venv
 	$(VENV)/bin/pytest -q -m slow tests
 
 lint: $(TOOLS)/.installed
@@ -37,6 +43,9 @@ lint: $(TOOLS)/.installed
 
 bench: install
 	$(VENV)/bin/python benchmarks/env_throughput.py
+
+bench-agent: install-agent
+	$(VENV)/bin/python benchmarks/savi_step.py
 
 gallery: install
 	$(VENV)/bin/sold-envs gallery --out docs/gallery.png

@@ -1,0 +1,91 @@
+"""The ``sold-agent`` command: ``collect`` random episodes, ``pretrain`` SAVi on them.
+
+``sold-agent COMMAND --help`` lists every flag; presets are chosen with ``--preset paper|small|debug``
+and single fields are overridden by their own flags.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import tyro
+
+from sold_agent.train.pretrain import PretrainRun
+
+
+@dataclass
+class Collect:
+    """Random-policy episodes from any registered id into compressed shards (resumable)."""
+
+    env: str
+    """a registered id, e.g. SOLD/ReachSpecific-v0, SOLD/DMC-CartpoleBalance-v0, SOLD/MW-Hammer-v0"""
+    episodes: int
+    """training episodes"""
+    out: Path
+    """dataset folder; rerunning the same command resumes it"""
+    workers: int = 1
+    segmentation: bool = False
+    """also store ground-truth instance ids (the eight SOLD tasks)"""
+    val_episodes: int | None = None
+    """validation episodes (default 5 % of --episodes, at least 1)"""
+    episode_steps: int | None = None
+    """agent steps per episode (default 25, agent.md §13.1)"""
+    shard_size: int = 50
+    seed: int = 0
+    env_kwargs: str = "{}"
+    """JSON object of constructor kwargs, e.g. '{"fast_render": true}'"""
+
+
+def _collect(args: Collect) -> None:
+    from sold_agent.data.collect import collect
+
+    try:
+        kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError as error:
+        raise SystemExit(f"--env-kwargs is not valid JSON: {error}") from error
+    if not isinstance(kwargs, dict):
+        raise SystemExit("--env-kwargs must be a JSON object")
+    manifest = collect(
+        args.env,
+        args.episodes,
+        args.out,
+        workers=args.workers,
+        segmentation=args.segmentation,
+        val_episodes=args.val_episodes,
+        seed=args.seed,
+        shard_size=args.shard_size,
+        episode_steps=args.episode_steps,
+        env_kwargs=kwargs,
+    )
+    print(
+        f"{args.out}: {manifest.episodes['train']} train + {manifest.episodes['val']} val episodes of "
+        f"{manifest.episode_steps + 1} frames from {manifest.env_id}"
+    )
+
+
+def _pretrain(args: PretrainRun) -> None:
+    from sold_agent.train.pretrain import pretrain
+
+    result = pretrain(args)
+    print(json.dumps({"out": str(args.out), **result}))
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = tyro.extras.subcommand_cli_from_dict(
+        {"collect": Collect, "pretrain": PretrainRun},
+        args=sys.argv[1:] if argv is None else argv,
+        prog="sold-agent",
+    )
+    from sold_agent.data.episodes import DatasetError
+    from sold_agent.train.checkpoint import CheckpointError
+
+    try:
+        if isinstance(args, Collect):
+            _collect(args)
+        else:
+            _pretrain(args)
+    except (DatasetError, CheckpointError, FileExistsError, ValueError, RuntimeError) as error:
+        raise SystemExit(f"sold-agent: error: {error}") from error

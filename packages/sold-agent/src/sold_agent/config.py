@@ -1,0 +1,210 @@
+"""Typed configuration: one frozen dataclass per component and the presets paper / small / debug (decision A10).
+
+``paper`` holds the values of agent.md §2 and §13 (paper first, the reference code where the paper is
+silent). ``small`` is our CPU-feasible variant: the original SAVi's 8×8 broadcast decoder with
+transposed-conv upsampling, narrower channels and a shorter schedule. ``debug`` is tiny, for tests.
+``preset(name)`` returns a fresh copy; ``dataclasses.replace`` derives variants.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import torch
+
+PresetName = Literal["paper", "small", "debug"]
+PRESETS: tuple[str, ...] = ("paper", "small", "debug")
+
+
+@dataclass(frozen=True)
+class SAViConfig:
+    """Sizes of the SAVi encoder-decoder (agent.md §2). Images are square, ``image_size`` pixels."""
+
+    image_size: int = 64
+    num_slots: int = 7
+    slot_dim: int = 128
+    feature_dim: int = 64
+    encoder_channels: tuple[int, ...] = (32, 32, 32, 32)
+    encoder_kernel: int = 5
+    # stride of each encoder conv; the feature grid is image_size / prod(strides) on a side
+    encoder_strides: tuple[int, ...] = (1, 1, 1, 1)
+    # 'broadcast': full-resolution spatial broadcast (paper, §2.5); 'upsample': broadcast at
+    # decoder_broadcast² then stride-2 transposed convs up to image_size (original SAVi, small preset)
+    decoder: Literal["broadcast", "upsample"] = "broadcast"
+    decoder_channels: tuple[int, ...] = (32, 32, 32, 32)
+    decoder_kernel: int = 5
+    decoder_broadcast: int = 8
+    predictor_heads: int = 4
+    predictor_mlp_dim: int = 256
+    iterations_first: int = 3  # slot-attention iterations on the first frame (paper)
+    iterations: int = 1  # ... and on every later frame
+    # decode this many frames at a time under activation checkpointing (0: one pass, everything kept).
+    # Same outputs and gradients, less memory, one extra decoder forward (decision A9).
+    decode_chunk: int = 0
+    # convolutions in channels-last memory layout: same results, much faster oneDNN kernels on CPU (A9)
+    channels_last: bool = True
+
+    def __post_init__(self) -> None:
+        if self.image_size < 8:
+            raise ValueError(f"image_size must be at least 8, got {self.image_size}")
+        if len(self.encoder_channels) != len(self.encoder_strides):
+            raise ValueError("encoder_channels and encoder_strides need one entry per conv")
+        stride = 1
+        for s in self.encoder_strides:
+            stride *= s
+        if self.image_size % stride:
+            raise ValueError(f"image_size {self.image_size} is not divisible by the encoder stride {stride}")
+        if self.decoder == "upsample":
+            ratio = self.image_size // self.decoder_broadcast
+            if self.image_size % self.decoder_broadcast or ratio & (ratio - 1):
+                raise ValueError(
+                    f"the upsampling decoder needs image_size / decoder_broadcast to be a power of two, "
+                    f"got {self.image_size} / {self.decoder_broadcast}"
+                )
+            if len(self.decoder_channels) != ratio.bit_length() - 1:
+                raise ValueError(
+                    f"the upsampling decoder needs one channel count per stride-2 layer: "
+                    f"{ratio.bit_length() - 1} for {self.decoder_broadcast}→{self.image_size}, "
+                    f"got {len(self.decoder_channels)}"
+                )
+        if self.slot_dim % self.predictor_heads:
+            raise ValueError("slot_dim must be divisible by predictor_heads")
+        if self.iterations_first < 1 or self.iterations < 1:
+            raise ValueError("slot attention needs at least one iteration")
+        if self.decode_chunk < 0:
+            raise ValueError("decode_chunk must be >= 0")
+
+    @property
+    def feature_size(self) -> int:
+        """Side of the encoder's feature grid."""
+        stride = 1
+        for s in self.encoder_strides:
+            stride *= s
+        return self.image_size // stride
+
+
+@dataclass(frozen=True)
+class PretrainConfig:
+    """The SAVi pre-training recipe (agent.md §13.2)."""
+
+    batch_size: int = 64
+    seq_len: int = 8
+    lr: float = 1e-4
+    warmup_steps: int = 2_500  # linear warm-up, per gradient step, starting above 0 (paper)
+    schedule_steps: int = 400_000  # cosine annealing reaches 0 here (paper)
+    grad_clip: float = 0.05  # global norm (paper)
+    log_every: int = 50
+    eval_every: int = 2_000
+    image_every: int = 2_000
+    checkpoint_every: int = 2_000
+    val_episodes: int = 256  # validation episodes scored at each evaluation (first seq_len frames)
+
+    def __post_init__(self) -> None:
+        for name in ("batch_size", "seq_len", "schedule_steps", "log_every", "eval_every", "image_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.checkpoint_every < 1 or self.val_episodes < 1:
+            raise ValueError("checkpoint_every and val_episodes must be >= 1")
+        if not 0 <= self.warmup_steps < self.schedule_steps:
+            raise ValueError("warmup_steps must lie in [0, schedule_steps)")
+        if self.lr <= 0 or self.grad_clip <= 0:
+            raise ValueError("lr and grad_clip must be positive")
+
+
+@dataclass(frozen=True)
+class Preset:
+    name: str
+    savi: SAViConfig = field(default_factory=SAViConfig)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
+
+
+def preset(name: str) -> Preset:
+    """The named preset: 'paper' (default), 'small' (CPU) or 'debug' (tests)."""
+    if name == "paper":
+        return Preset("paper")
+    if name == "small":
+        # CPU-feasible (A10): one stride-2 encoder conv (32×32 feature grid), the 8×8 broadcast decoder,
+        # and a recipe sized for about an hour on 2 cores: batch 32 × 4 frames, LR 4e-4, 200 warm-up
+        # steps, cosine over 1,800 steps. Slots, corrector and predictor as in 'paper'.
+        return Preset(
+            "small",
+            SAViConfig(
+                encoder_channels=(16, 16, 16, 16),
+                encoder_strides=(1, 1, 2, 1),
+                decoder="upsample",
+                decoder_channels=(32, 32, 16),
+                decoder_kernel=5,
+                decoder_broadcast=8,
+            ),
+            PretrainConfig(
+                batch_size=32,
+                seq_len=4,
+                lr=4e-4,
+                warmup_steps=200,
+                schedule_steps=1_800,
+                log_every=20,
+                eval_every=200,
+                image_every=200,
+                checkpoint_every=200,
+                val_episodes=64,
+            ),
+        )
+    if name == "debug":
+        return Preset(
+            "debug",
+            SAViConfig(
+                num_slots=3,
+                slot_dim=32,
+                feature_dim=16,
+                encoder_channels=(8, 8),
+                encoder_strides=(1, 1),
+                decoder="upsample",
+                decoder_channels=(8, 8, 8),
+                decoder_kernel=3,
+                decoder_broadcast=8,
+                predictor_heads=2,
+                predictor_mlp_dim=32,
+            ),
+            PretrainConfig(
+                batch_size=4,
+                seq_len=3,
+                lr=1e-3,
+                warmup_steps=10,
+                schedule_steps=1_000,
+                log_every=5,
+                eval_every=10,
+                image_every=10,
+                checkpoint_every=10,
+                val_episodes=4,
+            ),
+        )
+    raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a (nested) config dataclass; tuples become lists."""
+    return dataclasses.asdict(config)
+
+
+def savi_from_dict(values: dict[str, Any]) -> SAViConfig:
+    """Rebuild a SAViConfig from ``to_dict`` output (lists back to tuples)."""
+    names = {f.name for f in dataclasses.fields(SAViConfig)}
+    unknown = set(values) - names
+    if unknown:
+        raise ValueError(f"unknown SAVi config fields {sorted(unknown)}")
+    return SAViConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+
+def resolve_device(device: str) -> torch.device:
+    """'auto' picks CUDA when present, else CPU; 'cuda' without a GPU is an error, not a silent fallback."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
+        raise ValueError(f"--device must be auto, cpu or cuda[:N], got {device!r}")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise RuntimeError(
+            f"--device {device} was asked for, but torch sees no CUDA device (torch {torch.__version__})"
+        )
+    return torch.device(device)

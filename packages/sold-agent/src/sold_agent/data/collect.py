@@ -1,0 +1,175 @@
+"""``sold-agent collect``: random-policy episodes from any registered id into episode shards.
+
+Every episode's seed derives from (seed, split, shard, episode), so a shard's content does not depend on
+the number of workers or on which shards already exist: rerunning an interrupted command fills in the
+missing shards and keeps the existing ones.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from sold_agent import envs
+from sold_agent.data.episodes import (
+    SPLITS,
+    DatasetError,
+    Manifest,
+    read_manifest,
+    read_shard,
+    shard_path,
+    write_manifest,
+    write_shard,
+)
+
+
+def episode_seed(seed: int, split: str, shard: int, episode: int) -> int:
+    """A 32-bit seed for one episode, independent of the others."""
+    sequence = np.random.SeedSequence([seed, SPLITS.index(split), shard, episode])
+    return int(sequence.generate_state(1)[0])
+
+
+def random_episode(env: Any, seed: int, steps: int, segmentation: bool) -> dict[str, np.ndarray]:
+    """One episode of uniform random actions from ``reset(seed=seed)``, ``steps`` agent steps, replay layout."""
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    action_dim = int(np.prod(env.action_space.shape))
+    frames = [obs]
+    actions = [np.zeros(action_dim, np.float32)]
+    rewards = [0.0]
+    masks = [envs.segmentation(env)] if segmentation else []
+    for step in range(steps):
+        action = env.action_space.sample()
+        obs, reward, terminated, truncated, _ = env.step(action)
+        frames.append(obs)
+        actions.append(np.asarray(action, np.float32).reshape(action_dim))
+        rewards.append(float(reward))
+        if segmentation:
+            masks.append(envs.segmentation(env))
+        if (terminated or truncated) and step < steps - 1:
+            raise DatasetError(f"the episode ended after {step + 1} agent steps, before the {steps} asked for")
+    episode = {
+        "frames": np.stack(frames).astype(np.uint8),
+        "actions": np.stack(actions),
+        "rewards": np.asarray(rewards, np.float32),
+    }
+    if segmentation:
+        episode["segmentation"] = np.stack(masks)
+    return episode
+
+
+def collect_shard(root: str, manifest: Manifest, split: str, index: int) -> int:
+    """Collect and write one shard; returns the number of episodes in it. Runs in a worker process."""
+    env = envs.make_env(manifest.env_id, **manifest.env_kwargs)
+    try:
+        episodes = [
+            random_episode(
+                env, episode_seed(manifest.seed, split, index, i), manifest.episode_steps, manifest.segmentation
+            )
+            for i in range(manifest.shard_episodes(split, index))
+        ]
+    finally:
+        env.close()
+    arrays = {name: np.stack([e[name] for e in episodes]) for name in episodes[0]}
+    write_shard(shard_path(Path(root), split, index), arrays)
+    return len(episodes)
+
+
+def _collect_task(task: tuple[str, Manifest, str, int]) -> int:
+    return collect_shard(*task)
+
+
+def probe(env_id: str, env_kwargs: dict[str, Any], steps: int | None, segmentation: bool) -> tuple[int, tuple, int]:
+    """Make the env once: check the request and read image shape, action size and default length."""
+    env = envs.make_env(env_id, **env_kwargs)
+    try:
+        if segmentation and not envs.has_segmentation(env):
+            raise DatasetError(f"{env_id} renders no ground-truth segmentation; drop --segmentation")
+        limit = envs.episode_steps(env)
+        steps = 25 if steps is None else steps  # agent.md §13.1: 25 agent steps for every task
+        if limit is not None and steps > limit:
+            raise DatasetError(f"{env_id} episodes last {limit} agent steps; --episode-steps {steps} is longer")
+        shape = tuple(int(s) for s in env.observation_space.shape)
+        return steps, shape, int(np.prod(env.action_space.shape))
+    finally:
+        env.close()
+
+
+def collect(
+    env_id: str,
+    episodes: int,
+    out: Path,
+    workers: int = 1,
+    segmentation: bool = False,
+    val_episodes: int | None = None,
+    seed: int = 0,
+    shard_size: int = 50,
+    episode_steps: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    progress: bool | None = None,
+) -> Manifest:
+    """Collect ``episodes`` training and ``val_episodes`` (default 5 %, at least 1) validation episodes."""
+    if episodes < 1 or shard_size < 1 or workers < 1:
+        raise ValueError("--episodes, --shard-size and --workers must be >= 1")
+    env_kwargs = dict(env_kwargs or {})
+    val_episodes = max(1, episodes // 20) if val_episodes is None else val_episodes
+    if val_episodes < 1:
+        raise ValueError("--val-episodes must be >= 1 (pre-training scores the validation split)")
+    out = Path(out)
+    steps, shape, action_dim = probe(env_id, env_kwargs, episode_steps, segmentation)
+    manifest = Manifest(
+        env_id=env_id,
+        env_kwargs=env_kwargs,
+        episode_steps=steps,
+        seed=seed,
+        shard_size=shard_size,
+        episodes={"train": episodes, "val": val_episodes},
+        segmentation=segmentation,
+        image_shape=shape,
+        action_dim=action_dim,
+    )
+    if (out / "manifest.json").exists():
+        old = read_manifest(out)
+        if old != manifest:
+            diff = {k: (v, manifest.to_json()[k]) for k, v in old.to_json().items() if manifest.to_json()[k] != v}
+            raise DatasetError(
+                f"{out} holds a dataset collected with other settings {diff} (existing, asked); "
+                "rerun with the same arguments to resume it, or choose a new --out"
+            )
+    elif out.exists() and any(out.iterdir()):
+        raise DatasetError(f"{out} exists and is not a dataset folder; choose a new --out")
+    write_manifest(out, manifest)
+    tasks, done = [], 0
+    for split in SPLITS:
+        for index in range(manifest.num_shards(split)):
+            path = shard_path(out, split, index)
+            if path.exists():
+                read_shard(path, manifest, manifest.shard_episodes(split, index))  # a damaged shard is reported
+                done += manifest.shard_episodes(split, index)
+            else:
+                tasks.append((str(out), manifest, split, index))
+    total = episodes + val_episodes
+    with tqdm(total=total, initial=done, unit="episode", desc=f"collect {env_id}", disable=progress is False) as bar:
+        for count in _run(tasks, workers):
+            bar.update(count)
+    return manifest
+
+
+def _run(tasks: list[tuple[str, Manifest, str, int]], workers: int) -> Iterator[int]:
+    if workers == 1 or len(tasks) <= 1:
+        for task in tasks:
+            yield _collect_task(task)
+        return
+    # spawn, not fork: every worker gets its own GL context and MuJoCo state
+    pool = multiprocessing.get_context("spawn").Pool(min(workers, len(tasks)))
+    try:
+        yield from pool.imap_unordered(_collect_task, tasks)
+        pool.close()  # all shards written: let the workers exit on their own
+    finally:
+        pool.terminate()
+        pool.join()

@@ -1,0 +1,48 @@
+"""The agent's only bridge to sold_envs: making envs and reading what the agent needs from them."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+import sold_envs  # noqa: F401  (registers the SOLD/... ids)
+from sold_envs.registration import check_id
+
+
+def make_env(env_id: str, **kwargs: Any) -> gymnasium.Env:
+    """``gymnasium.make(env_id)``; an unknown id raises with the list of valid ones. The envs repeat actions
+    and truncate themselves (E6, W2): the agent adds no wrappers."""
+    check_id(env_id)
+    return gymnasium.make(env_id, **kwargs)
+
+
+def has_segmentation(env: gymnasium.Env) -> bool:
+    """Whether the env renders ground-truth instance ids (the eight SOLD tasks do, the wrappers do not)."""
+    return callable(getattr(env.unwrapped, "render_segmentation", None))
+
+
+def segmentation(env: gymnasium.Env) -> np.ndarray:
+    """(H, W) uint8 instance ids of the current state, at the observation size (ids: sold_envs.core.segmentation)."""
+    return env.unwrapped.render_segmentation().astype(np.uint8)
+
+
+def episode_steps(env: gymnasium.Env) -> int | None:
+    """Agent steps per episode, where the env says (``max_episode_steps``)."""
+    steps = getattr(env.unwrapped, "max_episode_steps", None)
+    return None if steps is None else int(steps)
+
+
+def background_ids() -> tuple[int, ...]:
+    """Segment ids scored as background by FG-ARI: background, table and robot (sold_envs.core.segmentation)."""
+    from sold_envs.core.segmentation import BACKGROUND, ROBOT, TABLE
+
+    return (BACKGROUND, TABLE, ROBOT)
+
+
+def scene_ids() -> tuple[int, ...]:
+    """Segment ids of the static scene only (background, table): FG-ARI with the robot counted as a segment."""
+    from sold_envs.core.segmentation import BACKGROUND, TABLE
+
+    return (BACKGROUND, TABLE)

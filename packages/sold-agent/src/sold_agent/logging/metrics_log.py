@@ -1,0 +1,46 @@
+"""metrics.jsonl (one JSON object per event, flushed) and an optional TensorBoard sink."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+
+class MetricsLog:
+    def __init__(self, run_dir: Path, tensorboard: bool = True) -> None:
+        self.path = Path(run_dir) / "metrics.jsonl"
+        self._file = open(self.path, "a", encoding="utf-8")  # closed in close()
+        self._start = time.time()
+        self._tb = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tb = SummaryWriter(str(Path(run_dir) / "tensorboard"))
+
+    def log(self, step: int, values: dict[str, float], **fields: Any) -> None:
+        record = {"step": step, "wall_time": round(time.time() - self._start, 3), **fields}
+        record.update({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in values.items()})
+        self._file.write(json.dumps(record) + "\n")
+        self._file.flush()
+        if self._tb is not None:
+            for key, value in values.items():
+                if isinstance(value, int | float) and not math.isnan(value):
+                    self._tb.add_scalar(key, value, step)
+
+    def image(self, tag: str, image: Any, step: int) -> None:
+        """image: uint8 (H, W, 3)."""
+        if self._tb is not None:
+            self._tb.add_image(tag, image, step, dataformats="HWC")
+
+    def close(self) -> None:
+        self._file.close()
+        if self._tb is not None:
+            self._tb.close()
+
+
+def read_metrics(run_dir: Path) -> list[dict[str, Any]]:
+    path = Path(run_dir) / "metrics.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]

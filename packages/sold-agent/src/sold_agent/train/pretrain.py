@@ -1,0 +1,301 @@
+"""``sold-agent pretrain``: SAVi pre-training on collected random episodes (agent.md §13.2).
+
+Run directory::
+
+    config.json              resolved preset + overrides, data, seed, device, hardware
+    metrics.jsonl            train/* every log_every steps, val/* at every evaluation
+    tensorboard/             the same scalars and the reconstruction grids (optional)
+    images/step_<N>.png      reconstruction grid of one validation sequence (and images/latest.png)
+    checkpoints/latest.pt    model, optimiser, step, every RNG state; written atomically
+    checkpoints/best.pt      the lowest validation reconstruction loss so far
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import platform
+import random
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from sold_agent import envs
+from sold_agent.config import PresetName, PretrainConfig, SAViConfig, preset, resolve_device, to_dict
+from sold_agent.data.offline import EpisodeDataset, to_float_images
+from sold_agent.logging.images import reconstruction_grid, save_png
+from sold_agent.logging.metrics_log import MetricsLog
+from sold_agent.metrics import fg_ari, nanmean
+from sold_agent.train.checkpoint import (
+    CheckpointError,
+    check_compatible,
+    load_checkpoint,
+    restore_rng,
+    rng_state,
+    save_checkpoint,
+)
+from sold_agent.train.schedule import lr_at
+from sold_agent.world_model.savi.model import SAVi
+
+# fields that change memory or speed but not the model or its training: may differ on resume
+RUNTIME_ONLY = ("decode_chunk", "channels_last")
+
+
+@dataclass
+class PretrainRun:
+    """Pre-train SAVi on collected episodes. Flags left at None keep the preset's value."""
+
+    data: Path
+    """dataset folder written by `sold-agent collect`"""
+    out: Path
+    """run directory (must be new or empty, unless --resume)"""
+    steps: int
+    """gradient steps to reach (the cosine schedule runs over --schedule-steps)"""
+    preset: PresetName = "paper"
+    seed: int = 0
+    device: str = "auto"
+    """auto (CUDA when present), cpu, cuda or cuda:N"""
+    resume: bool = False
+    """continue OUT from checkpoints/latest.pt: model, optimiser, schedule, RNG and step"""
+    tensorboard: bool = True
+    batch_size: int | None = None
+    seq_len: int | None = None
+    lr: float | None = None
+    warmup_steps: int | None = None
+    schedule_steps: int | None = None
+    eval_every: int | None = None
+    image_every: int | None = None
+    checkpoint_every: int | None = None
+    log_every: int | None = None
+    val_episodes: int | None = None
+    decode_chunk: int | None = None
+    max_minutes: float | None = None
+    """stop (with a final evaluation, grid and checkpoint) once this much wall time has passed"""
+    progress: bool | None = None
+    """tqdm bar: None = only on a terminal"""
+
+    def configs(self) -> tuple[SAViConfig, PretrainConfig]:
+        chosen = preset(self.preset)
+        savi = chosen.savi
+        if self.decode_chunk is not None:
+            savi = dataclasses.replace(savi, decode_chunk=self.decode_chunk)
+        names = [f.name for f in dataclasses.fields(PretrainConfig)]
+        overrides = {n: getattr(self, n) for n in names if getattr(self, n, None) is not None}
+        return savi, dataclasses.replace(chosen.pretrain, **overrides)
+
+
+def _model_config(savi: SAViConfig, train: PretrainConfig) -> dict[str, Any]:
+    flat = {f"savi.{k}": v for k, v in to_dict(savi).items() if k not in RUNTIME_ONLY}
+    flat.update({f"pretrain.{k}": v for k, v in to_dict(train).items()})
+    return json.loads(json.dumps(flat))  # tuples -> lists, as they come back from a checkpoint
+
+
+def hardware() -> dict[str, Any]:
+    """What produced a result: CPU, threads, GPU (results are always labelled with it)."""
+    info = {
+        "machine": platform.machine(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+    }
+    if torch.cuda.is_available():
+        info["gpu"] = torch.cuda.get_device_name(0)
+    return info
+
+
+def _prepare_run_dir(run: PretrainRun) -> Path:
+    out = Path(run.out)
+    latest = out / "checkpoints" / "latest.pt"
+    if run.resume:
+        if not latest.exists():
+            raise CheckpointError(f"--resume: {out} has no checkpoints/latest.pt to continue from")
+    elif out.exists() and any(out.iterdir()):
+        hint = "pass --resume to continue it" if latest.exists() else "choose a new --out"
+        raise FileExistsError(f"{out} is not empty; {hint} (nothing is overwritten)")
+    (out / "checkpoints").mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def train_step(
+    model: SAVi, optimizer: torch.optim.Optimizer, images: torch.Tensor, grad_clip: float
+) -> tuple[float, float]:
+    """One gradient step on images (B, T, 3, H, W): MSE, global-norm clipping, Adam. -> (loss, grad norm)."""
+    loss = model(images).loss
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    grad_norm = float(torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip))
+    optimizer.step()
+    return loss.item(), grad_norm
+
+
+@torch.no_grad()
+def evaluate(
+    model: SAVi, frames: torch.Tensor, segmentation: torch.Tensor | None, batch: int, device: torch.device
+) -> dict[str, float]:
+    """Validation reconstruction MSE and FG-ARI (objects only, and with the robot as a segment).
+
+    frames uint8 (E, T, H, W, 3), segmentation (E, T, H, W) or None.
+    """
+    model.eval()
+    losses, ari, ari_robot = [], [], []
+    for start in range(0, frames.shape[0], batch):
+        images = to_float_images(frames[start : start + batch]).to(device)
+        out = model(images)
+        losses.append(float(out.loss) * images.shape[0])
+        if segmentation is not None:
+            seg = segmentation[start : start + batch].flatten(0, 1)
+            masks = out.decoded.masks.flatten(0, 1).cpu()
+            ari.append(fg_ari(seg, masks, envs.background_ids()))
+            ari_robot.append(fg_ari(seg, masks, envs.scene_ids()))
+    model.train()
+    metrics = {"val/reconstruction_loss": sum(losses) / frames.shape[0]}
+    if segmentation is not None:
+        metrics["val/fg_ari"] = nanmean(torch.cat(ari))
+        metrics["val/fg_ari_with_robot"] = nanmean(torch.cat(ari_robot))
+    return metrics
+
+
+@torch.no_grad()
+def grid_image(model: SAVi, frames: torch.Tensor, device: torch.device) -> np.ndarray:
+    """Reconstruction grid of the first validation sequence. frames uint8 (T, H, W, 3)."""
+    model.eval()
+    images = to_float_images(frames[None]).to(device)
+    out = model(images)
+    model.train()
+    d = out.decoded
+    return reconstruction_grid(images[0].cpu(), d.reconstruction[0].cpu(), d.rgbs[0].cpu(), d.masks[0].cpu())
+
+
+def pretrain(run: PretrainRun) -> dict[str, float]:
+    """Run (or resume) pre-training up to ``run.steps`` gradient steps; returns the last evaluation."""
+    savi_config, train_config = run.configs()
+    if run.steps < 1:
+        raise ValueError("--steps must be >= 1")
+    device = resolve_device(run.device)
+    train_set = EpisodeDataset.load(Path(run.data), "train")
+    val_set = EpisodeDataset.load(Path(run.data), "val")
+    if train_set.image_size != savi_config.image_size:
+        raise ValueError(
+            f"the data holds {train_set.image_size}×{train_set.image_size} frames, the {run.preset} preset "
+            f"expects {savi_config.image_size}×{savi_config.image_size}"
+        )
+    train_set.check_window(train_config.seq_len)
+    out = _prepare_run_dir(run)
+    model_config = _model_config(savi_config, train_config)
+
+    random.seed(run.seed)
+    np.random.seed(run.seed)  # noqa: NPY002 (the legacy global state, for code that still uses it)
+    torch.manual_seed(run.seed)
+    generator = torch.Generator().manual_seed(run.seed)
+    model = SAVi(savi_config).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=train_config.lr)
+    start, best = 0, math.inf
+    if run.resume:
+        state = load_checkpoint(out / "checkpoints" / "latest.pt", map_location=device)
+        check_compatible(state, "pretrain", run.preset, model_config, out / "checkpoints" / "latest.pt")
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        restore_rng(state["rng"], generator)
+        start, best = int(state["step"]), float(state["extra"]["best_val"])
+        if start >= run.steps:
+            print(f"{out}: already at step {start} >= --steps {run.steps}; nothing to do")
+    resolved = {
+        "preset": run.preset,
+        "savi": to_dict(savi_config),
+        "pretrain": to_dict(train_config),
+        "data": str(run.data),
+        "env_id": train_set.manifest.env_id,
+        "train_episodes": len(train_set),
+        "val_episodes": len(val_set),
+        "seed": run.seed,
+        "steps": run.steps,
+        "device": str(device),
+        "hardware": hardware(),
+        "parameters": sum(p.numel() for p in model.parameters()),
+    }
+    (out / "config.json").write_text(json.dumps(resolved, indent=2) + "\n")
+
+    val_frames, val_seg = val_set.first_windows(train_config.val_episodes, train_config.seq_len)
+    log = MetricsLog(out, tensorboard=run.tensorboard)
+    last_eval: dict[str, float] = {}
+    running, count, busy = 0.0, 0, 0.0
+    deadline = None if run.max_minutes is None else time.monotonic() + 60.0 * run.max_minutes
+    bar = tqdm(
+        total=run.steps,
+        initial=start,
+        unit="step",
+        desc="pretrain",
+        disable=None if run.progress is None else not run.progress,
+    )
+    try:
+        for step in range(start, run.steps):
+            tick = time.perf_counter()
+            lr = lr_at(step, train_config.lr, train_config.warmup_steps, train_config.schedule_steps)
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+            images = to_float_images(train_set.sample(train_config.batch_size, train_config.seq_len, generator))
+            loss, grad_norm = train_step(model, optimizer, images.to(device), train_config.grad_clip)
+            done = step + 1
+            final = done == run.steps or (deadline is not None and time.monotonic() >= deadline)
+            running, count = running + loss, count + 1
+            busy += time.perf_counter() - tick
+            bar.update(1)
+            if done % train_config.log_every == 0 or final:
+                log.log(
+                    done,
+                    {
+                        "train/reconstruction_loss": running / count,
+                        "train/lr": lr,
+                        "gradients/autoencoder": grad_norm,
+                        "train/seconds_per_step": busy / count,
+                    },
+                )
+                running, count, busy = 0.0, 0, 0.0
+            improved = False
+            if done % train_config.eval_every == 0 or final:
+                last_eval = evaluate(model, val_frames, val_seg, train_config.batch_size, device)
+                log.log(done, last_eval)
+                improved = last_eval["val/reconstruction_loss"] < best
+                best = min(best, last_eval["val/reconstruction_loss"])
+                shown = "  ".join(f"{k.split('/')[1]} {v:.4f}" for k, v in last_eval.items())
+                bar.write(f"step {done}/{run.steps}  lr {lr:.2e}  {shown}", file=sys.stdout)
+            if done % train_config.image_every == 0 or final:
+                grid = grid_image(model, val_frames[0], device)
+                save_png(grid, out / "images" / f"step_{done:07d}.png")
+                save_png(grid, out / "images" / "latest.png")
+                log.image("val/reconstruction", grid, done)
+            if done % train_config.checkpoint_every == 0 or final or improved:
+                state = {
+                    "kind": "pretrain",
+                    "preset": run.preset,
+                    "config": model_config,
+                    "step": done,
+                    "model": model.state_dict(),
+                    "optimizer": optimizer.state_dict(),
+                    "rng": rng_state(generator),
+                    "extra": {"best_val": best},
+                }
+                if done % train_config.checkpoint_every == 0 or final:
+                    save_checkpoint(out / "checkpoints" / "latest.pt", state)
+                if improved:
+                    save_checkpoint(out / "checkpoints" / "best.pt", state)
+            if final and done < run.steps:
+                bar.write(f"--max-minutes {run.max_minutes} reached at step {done}; `--resume` continues")
+                break
+    except KeyboardInterrupt:
+        bar.write(f"interrupted; `--resume` continues from the last checkpoint in {out / 'checkpoints'}")
+        raise
+    finally:
+        bar.close()
+        log.close()
+    return last_eval

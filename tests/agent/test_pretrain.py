@@ -1,0 +1,141 @@
+"""Pre-training: learning on a fixed batch, exact resume, and checkpoints that are refused or reported."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from sold_agent.config import preset
+from sold_agent.data.offline import EpisodeDataset, to_float_images
+from sold_agent.logging.metrics_log import read_metrics
+from sold_agent.train.checkpoint import CheckpointError, check_compatible, load_checkpoint
+from sold_agent.train.pretrain import PretrainRun, pretrain, train_step
+from sold_agent.train.schedule import lr_at
+from sold_agent.world_model.savi.model import SAVi
+
+
+def debug_run(data, out, **changes) -> PretrainRun:
+    settings = {
+        "steps": 6,
+        "preset": "debug",
+        "device": "cpu",
+        "tensorboard": False,
+        "checkpoint_every": 2,
+        "eval_every": 3,
+        "image_every": 3,
+        "log_every": 2,
+        "val_episodes": 2,
+        "progress": False,
+    }
+    return PretrainRun(data=data, out=out, **{**settings, **changes})
+
+
+def test_overfitting_a_fixed_batch_drops_the_loss_by_80_percent_within_300_steps(tiny_data):
+    torch.manual_seed(0)
+    chosen = preset("debug")
+    images = to_float_images(EpisodeDataset.load(tiny_data, "train").sample(2, 2, torch.Generator().manual_seed(0)))
+    model = SAVi(chosen.savi)
+    optimizer = torch.optim.Adam(model.parameters(), lr=chosen.pretrain.lr)
+    first = None
+    for step in range(300):
+        for group in optimizer.param_groups:
+            group["lr"] = lr_at(step, chosen.pretrain.lr, chosen.pretrain.warmup_steps, chosen.pretrain.schedule_steps)
+        loss, _ = train_step(model, optimizer, images, chosen.pretrain.grad_clip)
+        first = loss if first is None else first
+        if loss <= 0.2 * first:
+            break
+    assert loss <= 0.2 * first, f"loss {first:.4f} -> {loss:.4f} after 300 steps"
+
+
+def test_a_run_writes_metrics_grids_and_checkpoints(tiny_data, tmp_path):
+    out = tmp_path / "run"
+    result = pretrain(debug_run(tiny_data, out))
+    assert set(result) == {"val/reconstruction_loss", "val/fg_ari", "val/fg_ari_with_robot"}
+    assert -1.0 <= result["val/fg_ari"] <= 1.0  # ARI can be slightly negative early on
+    records = read_metrics(out)
+    assert [r["step"] for r in records if "val/fg_ari" in r] == [3, 6]
+    assert [r["step"] for r in records if "train/reconstruction_loss" in r] == [2, 4, 6]
+    config = json.loads((out / "config.json").read_text())
+    assert config["preset"] == "debug" and config["env_id"] == "SOLD/ReachSpecific-v0" and "hardware" in config
+    assert (out / "images" / "step_0000003.png").exists() and (out / "images" / "latest.png").exists()
+    state = load_checkpoint(out / "checkpoints" / "latest.pt")
+    assert state["step"] == 6 and (out / "checkpoints" / "best.pt").exists()
+
+
+def test_resume_after_an_interruption_is_bit_identical(tiny_data, tmp_path, monkeypatch):
+    straight = tmp_path / "straight"
+    pretrain(debug_run(tiny_data, straight))
+    interrupted = tmp_path / "interrupted"
+    calls = {"n": 0}
+    real_sample = EpisodeDataset.sample
+
+    def sample_then_die(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 4:  # step 4 never happens; the last checkpoint is step 2
+            raise KeyboardInterrupt
+        return real_sample(self, *args, **kwargs)
+
+    monkeypatch.setattr(EpisodeDataset, "sample", sample_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        pretrain(debug_run(tiny_data, interrupted))
+    monkeypatch.setattr(EpisodeDataset, "sample", real_sample)
+    assert load_checkpoint(interrupted / "checkpoints" / "latest.pt")["step"] == 2
+    pretrain(debug_run(tiny_data, interrupted, resume=True))
+    a = load_checkpoint(straight / "checkpoints" / "latest.pt")
+    b = load_checkpoint(interrupted / "checkpoints" / "latest.pt")
+    assert a["step"] == b["step"] == 6
+    for name, tensor in a["model"].items():
+        assert torch.equal(tensor, b["model"][name]), name
+    for key, value in a["optimizer"]["state"].items():
+        for field, tensor in value.items():
+            assert torch.equal(torch.as_tensor(tensor), torch.as_tensor(b["optimizer"]["state"][key][field]))
+    assert torch.equal(a["rng"]["generator"], b["rng"]["generator"])
+
+
+def test_checkpoints_of_another_preset_or_image_size_are_refused(tiny_data, tmp_path):
+    out = tmp_path / "run"
+    pretrain(debug_run(tiny_data, out, steps=2))
+    with pytest.raises(CheckpointError, match=r"preset 'debug'.*this run: 'small'"):
+        pretrain(debug_run(tiny_data, out, steps=4, resume=True, preset="small"))
+    with pytest.raises(CheckpointError, match=r"pretrain.batch_size 4 .*this run: 3"):
+        pretrain(debug_run(tiny_data, out, steps=4, resume=True, batch_size=3))
+    state = load_checkpoint(out / "checkpoints" / "latest.pt")
+    other = {**state["config"], "savi.image_size": 32}
+    with pytest.raises(CheckpointError, match=r"savi.image_size 64 .*this run: 32"):
+        check_compatible(state, "pretrain", "debug", other, out / "checkpoints" / "latest.pt")
+
+
+def test_corrupt_or_truncated_checkpoints_are_reported_and_kept(tiny_data, tmp_path):
+    out = tmp_path / "run"
+    pretrain(debug_run(tiny_data, out, steps=2))
+    latest = out / "checkpoints" / "latest.pt"
+    whole = latest.read_bytes()
+    for damaged in (whole[: len(whole) // 2], b"\x00" * 64):
+        latest.write_bytes(damaged)
+        with pytest.raises(CheckpointError, match="corrupt or truncated"):
+            pretrain(debug_run(tiny_data, out, steps=4, resume=True))
+        assert latest.read_bytes() == damaged  # reported, never overwritten
+
+
+def test_an_existing_run_is_never_overwritten(tiny_data, tmp_path):
+    out = tmp_path / "run"
+    pretrain(debug_run(tiny_data, out, steps=2))
+    before = (out / "checkpoints" / "latest.pt").read_bytes()
+    with pytest.raises(FileExistsError, match="--resume"):
+        pretrain(debug_run(tiny_data, out, steps=2))
+    assert (out / "checkpoints" / "latest.pt").read_bytes() == before
+    with pytest.raises(CheckpointError, match=r"no checkpoints/latest.pt"):
+        pretrain(debug_run(tiny_data, tmp_path / "fresh", resume=True))
+
+
+def test_the_data_must_match_the_preset_image_size(tmp_path):
+    from sold_agent.data.collect import collect
+
+    data = tmp_path / "data32"
+    collect(
+        "SOLD/ReachSpecific-v0", 2, data, val_episodes=1, episode_steps=3, env_kwargs={"image_size": 32}, progress=False
+    )
+    with pytest.raises(ValueError, match=r"32×32 frames.*expects 64×64"):
+        pretrain(debug_run(data, tmp_path / "run"))
