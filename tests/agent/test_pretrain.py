@@ -11,7 +11,7 @@ from sold_agent.config import preset
 from sold_agent.data.offline import EpisodeDataset, to_float_images
 from sold_agent.logging.metrics_log import read_metrics
 from sold_agent.train.checkpoint import CheckpointError, check_compatible, load_checkpoint
-from sold_agent.train.pretrain import PretrainRun, pretrain, train_step
+from sold_agent.train.pretrain import PretrainRun, load_savi, pretrain, train_step
 from sold_agent.train.schedule import lr_at
 from sold_agent.world_model.savi.model import SAVi
 
@@ -62,6 +62,10 @@ def test_a_run_writes_metrics_grids_and_checkpoints(tiny_data, tmp_path):
     assert (out / "images" / "step_0000003.png").exists() and (out / "images" / "latest.png").exists()
     state = load_checkpoint(out / "checkpoints" / "latest.pt")
     assert state["step"] == 6 and (out / "checkpoints" / "best.pt").exists()
+    model, _ = load_savi(out / "checkpoints" / "latest.pt")
+    assert model.config == preset("debug").savi
+    for name, tensor in model.state_dict().items():
+        assert torch.equal(tensor, state["model"][name]), name
 
 
 def test_resume_after_an_interruption_is_bit_identical(tiny_data, tmp_path, monkeypatch):

@@ -126,8 +126,8 @@ def preset(name: str) -> Preset:
         return Preset("paper")
     if name == "small":
         # CPU-feasible (A10): one stride-2 encoder conv (32×32 feature grid), the 8×8 broadcast decoder,
-        # and a recipe sized for about an hour on 2 cores: batch 32 × 4 frames, LR 4e-4, 200 warm-up
-        # steps, cosine over 1,800 steps. Slots, corrector and predictor as in 'paper'.
+        # and a recipe for about an hour on 2 cores that favours many small steps: batch 16 × 2 frames,
+        # LR 4e-4, 250 warm-up steps, cosine over 6,000 steps. Slots, corrector and predictor as 'paper'.
         return Preset(
             "small",
             SAViConfig(
@@ -139,15 +139,15 @@ def preset(name: str) -> Preset:
                 decoder_broadcast=8,
             ),
             PretrainConfig(
-                batch_size=32,
-                seq_len=4,
+                batch_size=16,
+                seq_len=2,
                 lr=4e-4,
-                warmup_steps=200,
-                schedule_steps=1_800,
-                log_every=20,
-                eval_every=200,
-                image_every=200,
-                checkpoint_every=200,
+                warmup_steps=250,
+                schedule_steps=6_000,
+                log_every=50,
+                eval_every=500,
+                image_every=500,
+                checkpoint_every=500,
                 val_episodes=64,
             ),
         )

@@ -29,7 +29,7 @@ import torch
 from tqdm import tqdm
 
 from sold_agent import envs
-from sold_agent.config import PresetName, PretrainConfig, SAViConfig, preset, resolve_device, to_dict
+from sold_agent.config import PresetName, PretrainConfig, SAViConfig, preset, resolve_device, savi_from_dict, to_dict
 from sold_agent.data.offline import EpisodeDataset, to_float_images
 from sold_agent.logging.images import reconstruction_grid, save_png
 from sold_agent.logging.metrics_log import MetricsLog
@@ -96,6 +96,17 @@ def _model_config(savi: SAViConfig, train: PretrainConfig) -> dict[str, Any]:
     flat = {f"savi.{k}": v for k, v in to_dict(savi).items() if k not in RUNTIME_ONLY}
     flat.update({f"pretrain.{k}": v for k, v in to_dict(train).items()})
     return json.loads(json.dumps(flat))  # tuples -> lists, as they come back from a checkpoint
+
+
+def load_savi(path: Path, device: str | torch.device = "cpu") -> tuple[SAVi, dict[str, Any]]:
+    """A pre-trained SAVi from a pretrain checkpoint, in eval mode. -> (model, checkpoint state)."""
+    state = load_checkpoint(Path(path), map_location=device)
+    if state.get("kind") != "pretrain":
+        raise CheckpointError(f"{path} is a {state.get('kind')!r} checkpoint, not a SAVi pre-training one")
+    values = {k.split(".", 1)[1]: v for k, v in state["config"].items() if k.startswith("savi.")}
+    model = SAVi(savi_from_dict(values)).to(device)
+    model.load_state_dict(state["model"])
+    return model.eval(), state
 
 
 def hardware() -> dict[str, Any]:
