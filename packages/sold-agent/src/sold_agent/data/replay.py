@@ -1,0 +1,117 @@
+"""Episode-aware replay buffer (agent.md §11.2): a numpy ring of steps in the layout of agent.md §1.
+
+Steps accumulate per episode and enter the ring when the episode ends, so incomplete episodes are never
+sampled. When the ring is full, whole oldest episodes are evicted; an episode may wrap around the end.
+``sample`` picks episodes uniformly (among those with at least T steps) and a window start uniformly in
+[0, len − T], the last window included; windows never cross episode boundaries.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+
+@dataclass
+class Window:
+    """A sampled batch of windows. obs uint8 (B, T, H, W, 3); action (B, T, A); reward (B, T); flags (B, T)."""
+
+    obs: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    is_first: np.ndarray
+    is_last: np.ndarray
+
+
+class ReplayBuffer:
+    FIELDS = ("obs", "action", "reward", "is_first", "is_last")
+
+    def __init__(self, capacity: int, obs_shape: tuple[int, ...], action_dim: int) -> None:
+        if capacity < 1:
+            raise ValueError("capacity must be >= 1")
+        self.capacity = capacity
+        self.arrays = {
+            "obs": np.zeros((capacity, *obs_shape), np.uint8),
+            "action": np.zeros((capacity, action_dim), np.float32),
+            "reward": np.zeros(capacity, np.float32),
+            "is_first": np.zeros(capacity, bool),
+            "is_last": np.zeros(capacity, bool),
+        }
+        self.episodes: deque[tuple[int, int]] = deque()  # (start index in the ring, length), oldest first
+        self.next = 0  # where the next episode starts
+        self.size = 0  # steps held by complete episodes
+        self.pending: list[dict[str, np.ndarray]] = []
+
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, is_first: bool, is_last: bool) -> None:
+        """One step (agent.md §1): at is_first the action and reward are the unused zeros of the reset step."""
+        if is_first and self.pending:
+            raise ValueError("a new episode started before the previous one ended (is_last was never set)")
+        if not is_first and not self.pending:
+            raise ValueError("the first step of an episode must have is_first=True")
+        step = {"obs": obs, "action": action, "reward": reward, "is_first": is_first, "is_last": is_last}
+        self.pending.append(step)
+        if is_last:
+            self._store(self.pending)
+            self.pending = []
+
+    def _store(self, steps: list[dict]) -> None:
+        length = len(steps)
+        if length > self.capacity:
+            raise ValueError(f"an episode of {length} steps does not fit a buffer of {self.capacity}")
+        while self.size + length > self.capacity:
+            _, evicted = self.episodes.popleft()
+            self.size -= evicted
+        index = (self.next + np.arange(length)) % self.capacity
+        for name in self.FIELDS:
+            self.arrays[name][index] = np.stack([np.asarray(s[name]) for s in steps])
+        self.episodes.append((self.next, length))
+        self.next = (self.next + length) % self.capacity
+        self.size += length
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.episodes)
+
+    def can_sample(self, length: int) -> bool:
+        return any(n >= length for _, n in self.episodes)
+
+    def sample(self, batch: int, length: int, generator: torch.Generator) -> Window:
+        eligible = [(s, n) for s, n in self.episodes if n >= length]
+        if not eligible:
+            raise ValueError(f"no stored episode has {length} steps yet")
+        picks = torch.randint(len(eligible), (batch,), generator=generator).tolist()
+        rows = []
+        for pick in picks:
+            start, n = eligible[pick]
+            offset = int(torch.randint(n - length + 1, (1,), generator=generator))
+            rows.append((start + offset + np.arange(length)) % self.capacity)
+        index = np.stack(rows)  # (B, T)
+        return Window(**{name: self.arrays[name][index] for name in self.FIELDS})
+
+    def state_dict(self) -> dict:
+        """Everything needed to restore the buffer exactly (the pending episode included)."""
+        used = np.zeros(self.capacity, bool)
+        for start, n in self.episodes:
+            used[(start + np.arange(n)) % self.capacity] = True
+        return {
+            "capacity": self.capacity,
+            "episodes": list(self.episodes),
+            "next": self.next,
+            "size": self.size,
+            "used": used,
+            "arrays": {name: array[used] for name, array in self.arrays.items()},
+            "pending": list(self.pending),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        if state["capacity"] != self.capacity:
+            raise ValueError(f"a buffer of capacity {state['capacity']} cannot load into one of {self.capacity}")
+        for name, array in self.arrays.items():
+            array[:] = 0
+            array[state["used"]] = state["arrays"][name]
+        self.episodes = deque(tuple(e) for e in state["episodes"])
+        self.next, self.size = state["next"], state["size"]
+        self.pending = list(state["pending"])
