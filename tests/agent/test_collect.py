@@ -91,17 +91,30 @@ def test_bad_requests(tmp_path):
         collect("SOLD/ReachSpecific-v0", out=tmp_path / "c", **{**SMALL, "episodes": 0})
 
 
-def test_a_wrapper_env_without_segmentation(tmp_path):
-    if "dmc" in os.environ.get("SOLD_REQUIRE_EXTRAS", ""):
-        import dm_control  # noqa: F401  (tox's agent environment: a missing extra is an error)
+def require(module: str, extra: str) -> None:
+    """In tox's agent environment a missing extra is an error; elsewhere the test is skipped."""
+    if extra in os.environ.get("SOLD_REQUIRE_EXTRAS", "").split(","):
+        __import__(module)
     else:
-        pytest.importorskip("dm_control")
+        pytest.importorskip(module)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "module", "extra", "action_dim"),
+    [
+        ("SOLD/DMC-CartpoleBalance-v0", "dm_control", "dmc", 1),
+        ("SOLD/MW-ButtonPress-v0", "metaworld", "metaworld", 4),
+    ],
+)
+def test_wrapper_envs_collect_without_segmentation(tmp_path, env_id, module, extra, action_dim):
+    require(module, extra)
     with pytest.raises(DatasetError, match="no ground-truth segmentation"):
-        collect("SOLD/DMC-CartpoleBalance-v0", out=tmp_path / "a", segmentation=True, **SMALL)
-    collect("SOLD/DMC-CartpoleBalance-v0", out=tmp_path / "b", **SMALL)
+        collect(env_id, out=tmp_path / "a", segmentation=True, **SMALL)
+    collect(env_id, out=tmp_path / "b", **SMALL)
     manifest = json.loads((tmp_path / "b" / "manifest.json").read_text())
-    assert manifest["action_dim"] == 1 and manifest["segmentation"] is False
-    assert EpisodeDataset.load(tmp_path / "b", "train").frames.shape == (3, 5, 64, 64, 3)
+    assert manifest["action_dim"] == action_dim and manifest["segmentation"] is False
+    frames = EpisodeDataset.load(tmp_path / "b", "train").frames
+    assert frames.shape == (3, 5, 64, 64, 3) and frames.float().std() > 0
 
 
 def test_windows_cover_every_start_including_the_last(tiny_data):
