@@ -1,4 +1,5 @@
-"""The ``sold-agent`` command: ``collect`` random episodes, ``pretrain`` SAVi on them.
+"""The ``sold-agent`` command: ``collect`` random episodes, ``pretrain`` SAVi on them, ``train`` the agent
+online and ``evaluate`` it.
 
 ``sold-agent COMMAND --help`` lists every flag; presets are chosen with ``--preset paper|small|debug``
 and single fields are overridden by their own flags.
@@ -13,6 +14,8 @@ from pathlib import Path
 
 import tyro
 
+from sold_agent.train.evaluate import EvaluateRun
+from sold_agent.train.loop import TrainRun
 from sold_agent.train.pretrain import PretrainRun
 
 
@@ -73,9 +76,21 @@ def _pretrain(args: PretrainRun) -> None:
     print(json.dumps({"out": str(args.out), **result}))
 
 
+def _train(args: TrainRun) -> None:
+    from sold_agent.train.loop import train
+
+    print(json.dumps({"out": str(args.out) if args.out else None, **train(args)}))
+
+
+def _evaluate(args: EvaluateRun) -> None:
+    from sold_agent.train.evaluate import evaluate
+
+    print(json.dumps(evaluate(args)))
+
+
 def main(argv: list[str] | None = None) -> None:
     args = tyro.extras.subcommand_cli_from_dict(
-        {"collect": Collect, "pretrain": PretrainRun},
+        {"collect": Collect, "pretrain": PretrainRun, "train": TrainRun, "evaluate": EvaluateRun},
         args=sys.argv[1:] if argv is None else argv,
         prog="sold-agent",
     )
@@ -85,7 +100,11 @@ def main(argv: list[str] | None = None) -> None:
     try:
         if isinstance(args, Collect):
             _collect(args)
-        else:
+        elif isinstance(args, PretrainRun):
             _pretrain(args)
+        elif isinstance(args, TrainRun):
+            _train(args)
+        else:
+            _evaluate(args)
     except (DatasetError, CheckpointError, FileExistsError, ValueError, RuntimeError) as error:
         raise SystemExit(f"sold-agent: error: {error}") from error

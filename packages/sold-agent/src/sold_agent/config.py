@@ -114,10 +114,88 @@ class PretrainConfig:
 
 
 @dataclass(frozen=True)
+class DynamicsConfig:
+    """OCVP-Seq (agent.md §4)."""
+
+    dim: int = 256
+    heads: int = 8
+    layers: int = 4
+    ffn: int = 512
+    max_length: int = 18  # max context + horizon
+    dropout: float = 0.1
+
+
+@dataclass(frozen=True)
+class SATConfig:
+    """One Slot Aggregation Transformer and its MLP head (agent.md §5); reward model, critic and actor alike."""
+
+    dim: int = 256
+    heads: int = 8
+    layers: int = 4
+    ffn: int = 512
+    registers: int = 4
+    head_hidden: int = 512
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """One SOLD update (agent.md §7, §8): batch, imagination, losses, optimisers."""
+
+    autoencoder: Literal["savi", "cnn"] = "savi"
+    batch_size: int = 8
+    context: int = 3
+    horizon: int = 15
+    gamma: float = 0.96
+    lam: float = 0.95
+    entropy: float = 3e-4
+    critic_regularizer: float = 0.1
+    ema_decay: float = 0.98
+    warmup_steps: int = 2_500  # linear LR warm-up of every optimiser (paper)
+    finetune_autoencoder: bool = True  # A3
+    lr_autoencoder: float = 3e-5
+    lr_dynamics: float = 1e-4
+    lr_reward: float = 1e-4
+    lr_actor: float = 3e-5
+    lr_critic: float = 3e-5
+    clip_autoencoder: float = 0.05
+    clip_dynamics: float = 3.0
+    clip_reward: float = 10.0
+    clip_actor: float = 10.0
+    clip_critic: float = 10.0
+
+    @property
+    def seq_len(self) -> int:
+        return self.context + self.horizon
+
+    def __post_init__(self) -> None:
+        if self.batch_size < 1 or self.context < 1 or self.horizon < 2:
+            raise ValueError("need batch_size >= 1, context >= 1 and horizon >= 2")
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The online loop (agent.md §11)."""
+
+    seed_steps: int = 250  # random actions first
+    train_every: int = 25  # agent steps between update rounds
+    updates: int = 2  # updates per round
+    eval_every: int = 1_500  # agent steps, evaluated at the next episode boundary, including step 0
+    eval_episodes: int = 5
+    replay_capacity: int = 1_250_000
+    log_every: int = 25
+    report: bool = True  # PNGs on the first update after each evaluation
+    video: bool = True  # eval episode videos
+
+
+@dataclass(frozen=True)
 class Preset:
     name: str
     savi: SAViConfig = field(default_factory=SAViConfig)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    sat: SATConfig = field(default_factory=SATConfig)
+    learn: LearnConfig = field(default_factory=LearnConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
 
 
 def preset(name: str) -> Preset:
@@ -150,6 +228,8 @@ def preset(name: str) -> Preset:
                 checkpoint_every=500,
                 val_episodes=64,
             ),
+            DynamicsConfig(dim=128, heads=4, layers=2, ffn=256),
+            SATConfig(dim=128, heads=4, layers=2, ffn=256, head_hidden=256),
         )
     if name == "debug":
         return Preset(
@@ -179,6 +259,10 @@ def preset(name: str) -> Preset:
                 checkpoint_every=10,
                 val_episodes=4,
             ),
+            DynamicsConfig(dim=32, heads=2, layers=1, ffn=64),
+            SATConfig(dim=32, heads=2, layers=1, ffn=64, registers=4, head_hidden=64),
+            LearnConfig(batch_size=2, context=2, horizon=3, warmup_steps=10),
+            LoopConfig(seed_steps=50, train_every=25, updates=2, eval_every=100, eval_episodes=2, log_every=25),
         )
     raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
 

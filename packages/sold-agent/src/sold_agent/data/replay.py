@@ -92,26 +92,38 @@ class ReplayBuffer:
         return Window(**{name: self.arrays[name][index] for name in self.FIELDS})
 
     def state_dict(self) -> dict:
-        """Everything needed to restore the buffer exactly (the pending episode included)."""
+        """Everything needed to restore the buffer exactly (the pending episode included), as tensors and
+        plain types so that a checkpoint loads with ``weights_only=True``. Only occupied steps are stored."""
         used = np.zeros(self.capacity, bool)
         for start, n in self.episodes:
             used[(start + np.arange(n)) % self.capacity] = True
+        pending = (
+            {name: torch.from_numpy(np.stack([np.asarray(s[name]) for s in self.pending])) for name in self.FIELDS}
+            if self.pending
+            else {}
+        )
         return {
             "capacity": self.capacity,
-            "episodes": list(self.episodes),
+            "episodes": [list(e) for e in self.episodes],
             "next": self.next,
             "size": self.size,
-            "used": used,
-            "arrays": {name: array[used] for name, array in self.arrays.items()},
-            "pending": list(self.pending),
+            "used": torch.from_numpy(used),
+            "arrays": {name: torch.from_numpy(array[used]) for name, array in self.arrays.items()},
+            "pending": pending,
         }
 
     def load_state_dict(self, state: dict) -> None:
         if state["capacity"] != self.capacity:
             raise ValueError(f"a buffer of capacity {state['capacity']} cannot load into one of {self.capacity}")
+        used = state["used"].numpy()
         for name, array in self.arrays.items():
             array[:] = 0
-            array[state["used"]] = state["arrays"][name]
-        self.episodes = deque(tuple(e) for e in state["episodes"])
-        self.next, self.size = state["next"], state["size"]
-        self.pending = list(state["pending"])
+            array[used] = state["arrays"][name].numpy()
+        self.episodes = deque((int(s), int(n)) for s, n in state["episodes"])
+        self.next, self.size = int(state["next"]), int(state["size"])
+        pending = state["pending"]
+        count = len(pending["obs"]) if pending else 0
+        self.pending = [{name: pending[name][i].numpy() for name in self.FIELDS} for i in range(count)]
+        for step in self.pending:
+            for name in ("reward", "is_first", "is_last"):
+                step[name] = step[name].item()

@@ -1,0 +1,50 @@
+"""Latent imagination (agent.md §8.1): the actor drives the dynamics model from the end of the context."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+
+@contextmanager
+def frozen(*modules: nn.Module):
+    """Parameters without gradients inside the block (activations still carry them)."""
+    params = [p for m in modules for p in m.parameters()]
+    states = [p.requires_grad for p in params]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, state in zip(params, states, strict=True):
+            p.requires_grad_(state)
+
+
+@dataclass
+class Rollout:
+    slots: torch.Tensor  # (B, C + H, N, D): the context, then the imagined frames (with gradients)
+    actions: torch.Tensor  # (B, H, A) imagined actions, taken at frames C − 1 .. C + H − 2
+    log_probs: torch.Tensor  # (B, H)
+    entropies: torch.Tensor  # (B, H)
+
+
+def imagine(dynamics: nn.Module, actor: nn.Module, slots: torch.Tensor, actions: torch.Tensor, horizon: int) -> Rollout:
+    """slots (B, C, N, D) real context (detached), actions (B, C − 1, A) applied at frames 0..C−2.
+
+    Step k: the actor sees the (detached) history and samples a_k with rsample at frame C − 1 + k; the
+    dynamics predict frame C + k from the whole window. Gradients flow a_k → dynamics → later frames.
+    """
+    z, acted = slots, actions
+    taken, log_probs, entropies = [], [], []
+    for _ in range(horizon):
+        dist = actor(z.detach(), start=z.shape[1] - 1)  # batch shape (B, 1)
+        action = dist.rsample()  # (B, 1, A), unclamped (reference)
+        log_probs.append(dist.log_prob(action.detach())[:, 0])
+        entropies.append(dist.entropy()[:, 0])
+        taken.append(action[:, 0])
+        acted = torch.cat([acted, action], dim=1)
+        z = torch.cat([z, dynamics.rollout(z, acted, steps=1, num_context=z.shape[1])], dim=1)
+    return Rollout(z, torch.stack(taken, 1), torch.stack(log_probs, 1), torch.stack(entropies, 1))

@@ -1,0 +1,87 @@
+"""``sold-agent evaluate``: deterministic episodes of a trained agent, in the shared results schema."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sold_agent import envs
+from sold_agent.agent import SOLDAgent
+from sold_agent.config import preset, resolve_device
+from sold_agent.train.checkpoint import CheckpointError, load_checkpoint
+
+
+@dataclass
+class EvaluateRun:
+    """Play deterministic episodes with a trained agent; writes evals.jsonl (and a video) under --out."""
+
+    checkpoint: Path
+    """a run directory (its checkpoints/latest.pt) or a checkpoint file"""
+    episodes: int = 5
+    video: bool = False
+    seed: int = 123
+    device: str = "auto"
+    out: Path | None = None
+    """default: <run>/evaluate"""
+
+
+def load_agent(path: Path, device: str = "cpu") -> tuple[SOLDAgent, dict[str, Any]]:
+    """The agent stored in a train checkpoint (or a run directory's latest one) and the checkpoint's config."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoints" / "latest.pt"
+    state = load_checkpoint(path, map_location=device)
+    if state.get("kind") != "train":
+        raise CheckpointError(f"{path} is a {state.get('kind')!r} checkpoint, not a `sold-agent train` one")
+    config = state["config"]
+    chosen = preset(config["preset"])
+    chosen = dataclasses.replace(
+        chosen, learn=dataclasses.replace(chosen.learn, autoencoder=config["learn"]["autoencoder"])
+    )
+    env = envs.make_env(config["env"])
+    action_dim = int(np.prod(env.action_space.shape))
+    env.close()
+    agent = SOLDAgent(chosen, action_dim, device)
+    agent.load_training_state(state["agent"])
+    return agent, {**config, "checkpoint": str(path), "step": state["counters"][0]}
+
+
+def evaluate(run: EvaluateRun) -> dict[str, Any]:
+    from sold_agent.train.loop import evaluate_policy
+    from sold_envs.media import write_video
+    from sold_envs.protocol import EvalRecord, RunWriter
+
+    if run.episodes < 1:
+        raise ValueError("--episodes must be >= 1")
+    device = resolve_device(run.device)
+    agent, config = load_agent(run.checkpoint, device)
+    env = envs.make_env(config["env"])
+    try:
+        result = evaluate_policy(agent, env, run.episodes, run.seed, run.video)
+        repeat = int(env.unwrapped.action_repeat)
+    finally:
+        env.close()
+    out = Path(run.out) if run.out else Path(config["checkpoint"]).parent.parent / "evaluate"
+    record = EvalRecord.from_episodes(
+        config["step"] * repeat,
+        result["returns"],
+        result["success_final"],
+        result["success_any"],
+        time.time(),
+        config["checkpoint"],
+    )
+    RunWriter(out).eval(record)
+    if run.video:
+        frames = [np.kron(f, np.ones((4, 4, 1), np.uint8)) for f in result["frames"]]
+        write_video(out / f"eval_{record.env_steps}.mp4", frames, fps=10)
+    return {
+        "out": str(out),
+        "return_mean": record.return_mean,
+        "success_rate": record.success_rate,
+        "returns": record.returns,
+    }

@@ -1,0 +1,142 @@
+"""`sold-agent train` end to end on CPU with the debug preset: outputs, resume, bad inputs, gradient flow."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from sold_agent.agent import SOLDAgent
+from sold_agent.config import preset
+from sold_agent.train.checkpoint import CheckpointError
+from sold_agent.train.evaluate import EvaluateRun, evaluate
+from sold_agent.train.loop import TrainRun, train
+from sold_agent.train.pretrain import PretrainRun, pretrain
+
+ENV = "SOLD/ReachSpecific-v0"
+
+
+@pytest.fixture(scope="module")
+def debug_savi(tiny_data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("savi") / "run"
+    pretrain(
+        PretrainRun(
+            data=tiny_data,
+            out=out,
+            steps=10,
+            preset="debug",
+            device="cpu",
+            tensorboard=False,
+            val_episodes=2,
+            progress=False,
+        )
+    )
+    return out / "checkpoints" / "latest.pt"
+
+
+def run(out, savi, **changes) -> TrainRun:
+    settings = {
+        "env": ENV,
+        "steps": 200,
+        "preset": "debug",
+        "device": "cpu",
+        "out": out,
+        "savi": savi,
+        "tensorboard": False,
+        "progress": False,
+    }
+    return TrainRun(**{**settings, **changes})
+
+
+def records(path, name):
+    """A jsonl file without its wall-clock fields."""
+    lines = [json.loads(line) for line in (path / name).read_text().splitlines()]
+    return [{k: v for k, v in line.items() if k != "wall_time"} for line in lines]
+
+
+def test_smoke_run_writes_metrics_checkpoint_videos_pngs_and_the_results_schema(debug_savi, tmp_path):
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "run"
+    last = train(run(out, debug_savi))
+    assert set(last) == {"eval/episode_return", "eval/success_rate"}
+    result = read_run(out)  # validates run.json, episodes.jsonl, evals.jsonl
+    assert result.info.preset == "debug" and result.info.method == "sold"
+    assert [e.env_steps for e in result.evals] == [0, 200, 400]  # every 100 agent steps, action repeat 2
+    assert len(result.episodes) == 8 and result.episodes[-1].env_steps == 400
+    metrics = records(out, "metrics.jsonl")
+    trained = [m for m in metrics if "train/dynamics_loss" in m]
+    assert trained and all(m["env_steps"] == 2 * m["step"] for m in metrics)
+    assert {"train/actor_loss", "train/critic_loss", "train/reward_loss", "gradients/actor"} <= set(trained[0])
+    assert sorted(p.name for p in (out / "videos").iterdir()) == ["eval_0.mp4", "eval_200.mp4", "eval_400.mp4"]
+    names = {p.name.rsplit("_", 1)[0] for p in (out / "images").iterdir()}
+    assert names == {
+        "autoencoder_reconstruction",
+        "dynamics_prediction",
+        "reward_prediction",
+        "reward_predictor_attention",
+        "actor_attention",
+        "latent_imagination",
+    }
+    assert (out / "checkpoints" / "latest.pt").exists()
+    scored = evaluate(EvaluateRun(checkpoint=out, episodes=2, device="cpu", video=True))
+    assert len(scored["returns"]) == 2 and 0.0 <= scored["success_rate"] <= 1.0
+    assert (out / "evaluate" / "evals.jsonl").exists() and (out / "evaluate" / "eval_400.mp4").exists()
+
+
+def test_resume_after_an_interruption_gives_the_same_run(debug_savi, tmp_path, monkeypatch):
+    straight, interrupted = tmp_path / "straight", tmp_path / "interrupted"
+    train(run(straight, debug_savi, steps=125))
+    real = SOLDAgent.train_step
+    calls = {"n": 0}
+
+    def step_then_die(self, window):
+        calls["n"] += 1
+        if calls["n"] == 7:  # updates happen at steps 50, 75, 100, 125: this is step 125, after the step-100 checkpoint
+            raise KeyboardInterrupt
+        return real(self, window)
+
+    monkeypatch.setattr(SOLDAgent, "train_step", step_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        train(run(interrupted, debug_savi, steps=125))
+    monkeypatch.setattr(SOLDAgent, "train_step", real)
+    train(run(interrupted, debug_savi, steps=125, resume=True))
+    for name in ("metrics.jsonl", "episodes.jsonl", "evals.jsonl"):
+        assert records(straight, name) == records(interrupted, name), name
+    a = torch.load(straight / "checkpoints" / "latest.pt", weights_only=True)
+    b = torch.load(interrupted / "checkpoints" / "latest.pt", weights_only=True)
+    for key, tensor in a["agent"]["model"].items():
+        assert torch.equal(tensor, b["agent"]["model"][key]), key
+
+
+def test_bad_inputs_give_clear_errors(debug_savi, tmp_path):
+    with pytest.raises(KeyError, match="SOLD/ReachSpecific-v0"):
+        train(run(tmp_path / "a", debug_savi, env="SOLD/Reach-v9"))
+    with pytest.raises(CheckpointError, match="num_slots 3 does not match the small preset's 7"):
+        train(run(tmp_path / "b", debug_savi, preset="small"))
+    if not torch.cuda.is_available():
+        with pytest.raises(RuntimeError, match="no CUDA device"):
+            train(run(tmp_path / "c", debug_savi, device="cuda"))
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "keep.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match=r"--resume .* --overwrite"):
+        train(run(busy, debug_savi))
+    assert (busy / "keep.txt").read_text() == "mine"
+
+
+def test_imagination_gradients_reach_only_the_actor():
+    from sold_agent.behavior.imagination import frozen, imagine
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug"), action_dim=4)
+    slots = torch.randn(2, 2, 3, 32)
+    with frozen(agent.dynamics, agent.reward, agent.critic):
+        rollout = imagine(agent.dynamics, agent.actor, slots, torch.zeros(2, 1, 4), horizon=3)
+        agent.reward(rollout.slots, start=2).mean.sum().backward()
+    assert all(
+        p.grad is None for m in (agent.dynamics, agent.reward, agent.critic, agent.autoencoder) for p in m.parameters()
+    )
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
+    assert all(p.requires_grad for p in agent.dynamics.parameters())  # unfrozen afterwards
