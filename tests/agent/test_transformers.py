@@ -66,3 +66,26 @@ def test_dynamics_rollout_shapes_and_batch_of_one():
     # the first prediction is the model's last output on the context window
     first = dynamics(slots, actions[:, :3])[:, -1]
     assert torch.allclose(predicted[:, 0], first, atol=1e-6)
+
+
+def test_agent_parameter_totals():
+    """agent.md §17.1: 11,933,770 trainable parameters for SOLD (paper preset), ≈ 59.4M for w/o OCE (A8)."""
+    import dataclasses
+
+    from sold_agent.agent import GROUPS, SOLDAgent
+    from sold_agent.config import preset
+
+    paper = preset("paper")
+    agent = SOLDAgent(paper, action_dim=4)
+    assert sum(count(getattr(agent, g)) for g in GROUPS) == 11_933_770
+    cnn = dataclasses.replace(paper, learn=dataclasses.replace(paper.learn, autoencoder="cnn"))
+    agent = SOLDAgent(cnn, action_dim=4)
+    parts = {g: count(getattr(agent, g)) for g in GROUPS}
+    assert parts == {
+        "autoencoder": 13_912_707,
+        "dynamics": 17_350_144,
+        "reward": 9_459_967,
+        "actor": 9_206_792,
+        "critic": 9_459_967,
+    }
+    assert sum(parts.values()) == 59_389_577

@@ -1,0 +1,110 @@
+"""Time, peak memory and FLOPs of one SOLD update (issue 5, agent.md §7, §17).
+
+Each case runs in a fresh process (peak RSS is per process) on a random replay window: one warm-up update,
+then ``--reps`` timed updates (all seven phases of agent.md §7 with their five optimiser steps). The FLOP
+count (matmuls and convolutions, forward + backward) comes from ``torch.utils.flop_counter`` on one more
+update. The reference's figures (agent.md §17.5, same kind of 2-core machine, 2 threads): about 154 CPU-s
+per update at batch 8 × 18 (a linear fit; the batch-8 run itself was OOM-killed at 17.7 GB), about
+19–20 GB, about 6 TFLOP. The ratio column is our CPU time over the reference's at the same batch.
+
+    python benchmarks/update_step.py           # paper 8×18 (also with chunked decoding), small 8×18
+    python benchmarks/update_step.py --quick   # small and debug only
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+REFERENCE_CPU_PER_SAMPLE = 154.0 / 8  # CPU-s, agent.md §17.5 (19.7 per sample by the linear fit)
+
+
+def run_case(name: str, batch: int, chunk: int, reps: int, threads: int) -> dict:
+    import numpy as np
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from sold_agent.agent import SOLDAgent
+    from sold_agent.config import preset
+    from sold_agent.data.replay import Window
+
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    chosen = preset(name)
+    chosen = dataclasses.replace(chosen, learn=dataclasses.replace(chosen.learn, batch_size=batch),
+                                 savi=dataclasses.replace(chosen.savi, decode_chunk=chunk))
+    agent = SOLDAgent(chosen, action_dim=4)
+    t = chosen.learn.seq_len
+    rng = np.random.default_rng(0)
+    first = np.zeros((batch, t), bool)
+    first[:, 0] = True
+    window = Window(rng.integers(0, 256, (batch, t, 64, 64, 3), dtype=np.uint8),
+                    rng.uniform(-1, 1, (batch, t, 4)).astype(np.float32),
+                    rng.normal(size=(batch, t)).astype(np.float32), first, np.zeros((batch, t), bool))
+    agent.train_step(window)
+    walls, cpus = [], []
+    for _ in range(reps):
+        wall, cpu = time.perf_counter(), time.process_time()
+        agent.train_step(window)
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
+    with FlopCounterMode(display=False) as counter:
+        agent.train_step(window)
+    params = sum(p.numel() for g in ("autoencoder", "dynamics", "reward", "actor", "critic")
+                 for p in getattr(agent, g).parameters())
+    return {"wall": sorted(walls)[len(walls) // 2], "cpu": sorted(cpus)[len(cpus) // 2], "peak_gb": peak,
+            "tflop": counter.get_total_flops() / 1e12, "params": params}
+
+
+CASES = [  # (label, preset, batch, decode chunk)
+    ("paper", "paper", 8, 0),
+    ("paper, chunked decoding (16 frames)", "paper", 8, 16),
+    ("small", "small", 8, 0),
+    ("debug", "debug", 2, 0),
+]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--reps", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--case", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.case:
+        name, batch, chunk = args.case.split(",")
+        print(json.dumps(run_case(name, int(batch), int(chunk), args.reps, args.threads)))
+        return
+    cases = [c for c in CASES if not args.quick or c[1] != "paper"]
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, {args.threads} torch threads, "
+          f"{args.reps} timed updates per case (median), fresh process per case")
+    header = (f"{'case':<36} {'batch':>6} {'params':>8} {'wall s':>7} {'CPU s':>7} {'peak GB':>8} {'TFLOP':>6} "
+              f"{'vs ref CPU':>10}")
+    print(header)
+    print("-" * len(header))
+    for label, name, batch, chunk in cases:
+        command = [sys.executable, __file__, "--case", f"{name},{batch},{chunk}", "--reps", str(args.reps),
+                   "--threads", str(args.threads)]
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            reason = "killed (out of memory?)" if done.returncode < 0 else done.stderr.strip().splitlines()[-1]
+            print(f"{label:<36} {batch:>4}×18 failed: {reason}")
+            continue
+        r = json.loads(done.stdout.strip().splitlines()[-1])
+        ratio = f"{r['cpu'] / (REFERENCE_CPU_PER_SAMPLE * batch):.2f}" if name == "paper" else "-"
+        print(f"{label:<36} {batch:>6} {r['params'] / 1e6:>7.2f}M {r['wall']:>7.1f} {r['cpu']:>7.1f} "
+              f"{r['peak_gb']:>8.1f} {r['tflop']:>6.2f} {ratio:>10}")
+    print("reference (agent.md §17.5): ≈154 CPU-s per update at batch 8 × 18, ≈19–20 GB (OOM-killed in 24 GB), "
+          "≈5.98 TFLOP (reference config: 3 SAT layers, no registers, fine-tuning off)")
+
+
+if __name__ == "__main__":
+    main()
