@@ -53,8 +53,10 @@ def test_incomplete_episodes_are_not_sampled_and_eviction_is_fifo_with_wraparoun
             assert window.is_last[row].tolist() == [False, False, False, True]
 
 
-def test_state_dict_round_trip_gives_the_same_next_batch():
-    buffer = ReplayBuffer(capacity=12, obs_shape=(2, 2, 3), action_dim=1)
+@pytest.mark.parametrize("on_disk", [False, True])
+def test_state_dict_round_trip_gives_the_same_next_batch(on_disk, tmp_path):
+    buffer = ReplayBuffer(capacity=12, obs_shape=(2, 2, 3), action_dim=1, directory=tmp_path if on_disk else None)
+    assert isinstance(buffer.arrays["obs"], np.memmap) == on_disk
     for e in range(4):
         add_episode(buffer, e, 5)
     buffer.add(np.zeros((2, 2, 3), np.uint8), np.zeros(1, np.float32), 0.0, True, False)

@@ -9,7 +9,7 @@ import torch
 
 from sold_agent.agent import SOLDAgent
 from sold_agent.config import preset
-from sold_agent.train.checkpoint import CheckpointError
+from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from sold_agent.train.evaluate import EvaluateRun, evaluate
 from sold_agent.train.loop import TrainRun, train
 from sold_agent.train.pretrain import PretrainRun, pretrain
@@ -115,6 +115,11 @@ def test_bad_inputs_give_clear_errors(debug_savi, tmp_path):
         train(run(tmp_path / "a", debug_savi, env="SOLD/Reach-v9"))
     with pytest.raises(CheckpointError, match="num_slots 3 does not match the small preset's 7"):
         train(run(tmp_path / "b", debug_savi, preset="small"))
+    other = load_checkpoint(debug_savi)
+    other["config"] = {**other["config"], "savi.image_size": 32}
+    save_checkpoint(tmp_path / "savi32.pt", {k: v for k, v in other.items() if k != "format"})
+    with pytest.raises(CheckpointError, match="image_size 32 does not match the debug preset's 64"):
+        train(run(tmp_path / "b2", tmp_path / "savi32.pt"))
     if not torch.cuda.is_available():
         with pytest.raises(RuntimeError, match="no CUDA device"):
             train(run(tmp_path / "c", debug_savi, device="cuda"))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -29,12 +30,23 @@ class Window:
 class ReplayBuffer:
     FIELDS = ("obs", "action", "reward", "is_first", "is_last")
 
-    def __init__(self, capacity: int, obs_shape: tuple[int, ...], action_dim: int) -> None:
+    def __init__(
+        self, capacity: int, obs_shape: tuple[int, ...], action_dim: int, directory: Path | None = None
+    ) -> None:
+        """With ``directory`` the observations live in a disk-backed memmap (``obs.npy``) instead of RAM:
+        12,288 B per 64×64 step, 15.4 GB at the paper's capacity. Checkpoints still copy the occupied steps."""
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
         self.capacity = capacity
+        if directory is not None:
+            Path(directory).mkdir(parents=True, exist_ok=True)
+            obs = np.lib.format.open_memmap(
+                Path(directory) / "obs.npy", mode="w+", dtype=np.uint8, shape=(capacity, *obs_shape)
+            )
+        else:
+            obs = np.zeros((capacity, *obs_shape), np.uint8)
         self.arrays = {
-            "obs": np.zeros((capacity, *obs_shape), np.uint8),
+            "obs": obs,
             "action": np.zeros((capacity, action_dim), np.float32),
             "reward": np.zeros(capacity, np.float32),
             "is_first": np.zeros(capacity, bool),

@@ -65,6 +65,8 @@ class TrainRun:
     pretrain_episodes: int = 400
     pretrain_steps: int | None = None
     """SAVi pre-training steps when no --savi is given (default: the preset's schedule length)"""
+    replay_on_disk: bool = False
+    """keep replay observations in a memmap under <out>/replay/ instead of RAM (long runs)"""
     tensorboard: bool = True
     progress: bool | None = None
 
@@ -89,14 +91,18 @@ def _run_dir(run: TrainRun) -> Path:
 
 
 def _load_autoencoder(agent: SOLDAgent, path: Path) -> None:
-    model, _ = load_savi(path)
-    expected, got = agent.preset.savi, model.config
+    """Load a pre-trained SAVi into the agent; one of another slot count, slot size or image size is refused."""
+    state = load_checkpoint(path)
+    if state.get("kind") != "pretrain":
+        raise CheckpointError(f"{path} is a {state.get('kind')!r} checkpoint, not a SAVi pre-training one")
+    expected = agent.preset.savi
     for name in ("num_slots", "slot_dim", "image_size"):
-        if getattr(expected, name) != getattr(got, name):
+        got = state["config"].get(f"savi.{name}")
+        if got != getattr(expected, name):
             raise CheckpointError(
-                f"{path}: SAVi {name} {getattr(got, name)} does not match the {agent.preset.name} preset's "
-                f"{getattr(expected, name)}"
+                f"{path}: SAVi {name} {got} does not match the {agent.preset.name} preset's {getattr(expected, name)}"
             )
+    model, _ = load_savi(path)
     try:
         agent.autoencoder.load_state_dict(model.state_dict())
     except RuntimeError as error:
@@ -261,7 +267,12 @@ def train(run: TrainRun) -> dict[str, Any]:
     writer = RunWriter(out)
     episode_len = int(env.unwrapped.max_episode_steps)
     capacity = min(loop.replay_capacity, run.steps + run.steps // episode_len + 2)
-    replay = ReplayBuffer(capacity, tuple(env.observation_space.shape), action_dim)
+    replay = ReplayBuffer(
+        capacity,
+        tuple(env.observation_space.shape),
+        action_dim,
+        directory=out / "replay" if run.replay_on_disk else None,
+    )
     rng = np.random.default_rng(run.seed)
     generator = torch.Generator().manual_seed(run.seed)
     low, high = env.action_space.low, env.action_space.high
