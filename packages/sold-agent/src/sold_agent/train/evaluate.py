@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tyro
 
 from sold_agent import envs
 from sold_agent.agent import SOLDAgent
@@ -20,7 +21,7 @@ from sold_agent.train.checkpoint import CheckpointError, load_checkpoint
 class EvaluateRun:
     """Play deterministic episodes with a trained agent; writes evals.jsonl (and a video) under --out."""
 
-    checkpoint: Path
+    checkpoint: tyro.conf.Positional[Path]
     """a run directory (its checkpoints/latest.pt) or a checkpoint file"""
     episodes: int = 5
     video: bool = False
