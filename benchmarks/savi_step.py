@@ -3,7 +3,8 @@
 Every case runs in its own fresh process (peak RSS is per process): one warm-up step, then ``--reps``
 timed steps (forward, backward, clipping, Adam) on random images. Printed side by side:
 
-- ours, paper preset, batch 64 × 8 frames, in one pass and with checkpointed chunked decoding;
+- ours, paper preset, batch 64 × 8 frames: in one pass, with checkpointed chunked decoding, and in
+  micro-batches of 8 sequences with summed gradients (the same step);
 - ours, paper preset, batches 4 and 8 (the per-sample figure);
 - the peer: the same model with the first decoder conv run on the materialised broadcast, NCHW layout
   (what the reference does), at batches 4 and 8;
@@ -44,6 +45,7 @@ def run_case(preset_name: str, batch: int, seq: int, variant: str, reps: int, th
     torch.set_num_threads(threads)
     torch.manual_seed(0)
     config = preset(preset_name).savi
+    micro = 8 if variant == "micro" else 0
     if variant == "chunked":
         config = dataclasses.replace(config, decode_chunk=max(1, batch * seq // 8))
     if variant == "peer":
@@ -58,11 +60,11 @@ def run_case(preset_name: str, batch: int, seq: int, variant: str, reps: int, th
     model = SAVi(config)
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
     images = torch.rand(batch, seq, 3, config.image_size, config.image_size)
-    train_step(model, optimizer, images, 0.05)  # warm-up
+    train_step(model, optimizer, images, 0.05, micro)  # warm-up
     walls, cpus = [], []
     for _ in range(reps):
         wall, cpu = time.perf_counter(), time.process_time()
-        train_step(model, optimizer, images, 0.05)
+        train_step(model, optimizer, images, 0.05, micro)
         walls.append(time.perf_counter() - wall)
         cpus.append(time.process_time() - cpu)
     peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
@@ -78,6 +80,7 @@ CASES = [  # (label, preset, batch, seq, variant)
     ("ours paper", "paper", 8, 8, "ours"),
     ("ours paper", "paper", 64, 8, "ours"),
     ("ours paper, chunked decoding", "paper", 64, 8, "chunked"),
+    ("ours paper, micro-batches of 8", "paper", 64, 8, "micro"),
     ("ours small", "small", 32, 4, "ours"),
     ("ours small", "small", 64, 8, "ours"),
 ]
@@ -88,13 +91,14 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=2)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--quick", action="store_true", help="batches 4 and 8 only")
+    parser.add_argument("--only", help="run only the cases whose label contains this text")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: preset,batch,seq,variant
     args = parser.parse_args()
     if args.case:
         name, batch, seq, variant = args.case.split(",")
         print(json.dumps(run_case(name, int(batch), int(seq), variant, args.reps, args.threads)))
         return
-    cases = [c for c in CASES if not args.quick or c[2] <= 8]
+    cases = [c for c in CASES if (not args.quick or c[2] <= 8) and (not args.only or args.only in c[0])]
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, {args.threads} torch threads, "
         f"{args.reps} timed steps per case (median), fresh process per case"

@@ -38,16 +38,23 @@ def run_case(name: str, batch: int, chunk: int, reps: int, threads: int) -> dict
     torch.set_num_threads(threads)
     torch.manual_seed(0)
     chosen = preset(name)
-    chosen = dataclasses.replace(chosen, learn=dataclasses.replace(chosen.learn, batch_size=batch),
-                                 savi=dataclasses.replace(chosen.savi, decode_chunk=chunk))
+    chosen = dataclasses.replace(
+        chosen,
+        learn=dataclasses.replace(chosen.learn, batch_size=batch),
+        savi=dataclasses.replace(chosen.savi, decode_chunk=chunk),
+    )
     agent = SOLDAgent(chosen, action_dim=4)
     t = chosen.learn.seq_len
     rng = np.random.default_rng(0)
     first = np.zeros((batch, t), bool)
     first[:, 0] = True
-    window = Window(rng.integers(0, 256, (batch, t, 64, 64, 3), dtype=np.uint8),
-                    rng.uniform(-1, 1, (batch, t, 4)).astype(np.float32),
-                    rng.normal(size=(batch, t)).astype(np.float32), first, np.zeros((batch, t), bool))
+    window = Window(
+        rng.integers(0, 256, (batch, t, 64, 64, 3), dtype=np.uint8),
+        rng.uniform(-1, 1, (batch, t, 4)).astype(np.float32),
+        rng.normal(size=(batch, t)).astype(np.float32),
+        first,
+        np.zeros((batch, t), bool),
+    )
     agent.train_step(window)
     walls, cpus = [], []
     for _ in range(reps):
@@ -58,10 +65,18 @@ def run_case(name: str, batch: int, chunk: int, reps: int, threads: int) -> dict
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
     with FlopCounterMode(display=False) as counter:
         agent.train_step(window)
-    params = sum(p.numel() for g in ("autoencoder", "dynamics", "reward", "actor", "critic")
-                 for p in getattr(agent, g).parameters())
-    return {"wall": sorted(walls)[len(walls) // 2], "cpu": sorted(cpus)[len(cpus) // 2], "peak_gb": peak,
-            "tflop": counter.get_total_flops() / 1e12, "params": params}
+    params = sum(
+        p.numel()
+        for g in ("autoencoder", "dynamics", "reward", "actor", "critic")
+        for p in getattr(agent, g).parameters()
+    )
+    return {
+        "wall": sorted(walls)[len(walls) // 2],
+        "cpu": sorted(cpus)[len(cpus) // 2],
+        "peak_gb": peak,
+        "tflop": counter.get_total_flops() / 1e12,
+        "params": params,
+    }
 
 
 CASES = [  # (label, preset, batch, decode chunk)
@@ -84,15 +99,27 @@ def main() -> None:
         print(json.dumps(run_case(name, int(batch), int(chunk), args.reps, args.threads)))
         return
     cases = [c for c in CASES if not args.quick or c[1] != "paper"]
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, {args.threads} torch threads, "
-          f"{args.reps} timed updates per case (median), fresh process per case")
-    header = (f"{'case':<36} {'batch':>6} {'params':>8} {'wall s':>7} {'CPU s':>7} {'peak GB':>8} {'TFLOP':>6} "
-              f"{'vs ref CPU':>10}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, {args.threads} torch threads, "
+        f"{args.reps} timed updates per case (median), fresh process per case"
+    )
+    header = (
+        f"{'case':<36} {'batch':>6} {'params':>8} {'wall s':>7} {'CPU s':>7} {'peak GB':>8} {'TFLOP':>6} "
+        f"{'vs ref CPU':>10}"
+    )
     print(header)
     print("-" * len(header))
     for label, name, batch, chunk in cases:
-        command = [sys.executable, __file__, "--case", f"{name},{batch},{chunk}", "--reps", str(args.reps),
-                   "--threads", str(args.threads)]
+        command = [
+            sys.executable,
+            __file__,
+            "--case",
+            f"{name},{batch},{chunk}",
+            "--reps",
+            str(args.reps),
+            "--threads",
+            str(args.threads),
+        ]
         done = subprocess.run(command, capture_output=True, text=True)
         if done.returncode != 0:
             reason = "killed (out of memory?)" if done.returncode < 0 else done.stderr.strip().splitlines()[-1]
@@ -100,10 +127,14 @@ def main() -> None:
             continue
         r = json.loads(done.stdout.strip().splitlines()[-1])
         ratio = f"{r['cpu'] / (REFERENCE_CPU_PER_SAMPLE * batch):.2f}" if name == "paper" else "-"
-        print(f"{label:<36} {batch:>6} {r['params'] / 1e6:>7.2f}M {r['wall']:>7.1f} {r['cpu']:>7.1f} "
-              f"{r['peak_gb']:>8.1f} {r['tflop']:>6.2f} {ratio:>10}")
-    print("reference (agent.md §17.5): ≈154 CPU-s per update at batch 8 × 18, ≈19–20 GB (OOM-killed in 24 GB), "
-          "≈5.98 TFLOP (reference config: 3 SAT layers, no registers, fine-tuning off)")
+        print(
+            f"{label:<36} {batch:>6} {r['params'] / 1e6:>7.2f}M {r['wall']:>7.1f} {r['cpu']:>7.1f} "
+            f"{r['peak_gb']:>8.1f} {r['tflop']:>6.2f} {ratio:>10}"
+        )
+    print(
+        "reference (agent.md §17.5): ≈154 CPU-s per update at batch 8 × 18, ≈19–20 GB (OOM-killed in 24 GB), "
+        "≈5.98 TFLOP (reference config: 3 SAT layers, no registers, fine-tuning off)"
+    )
 
 
 if __name__ == "__main__":

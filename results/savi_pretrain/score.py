@@ -26,6 +26,8 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--grid", type=Path, help="also write the reconstruction grid of validation episodes here")
+    parser.add_argument("--grid-episodes", type=int, nargs="+", default=[0, 1])
     args = parser.parse_args()
     model, state = load_savi(args.checkpoint)
     val = EpisodeDataset.load(args.data, "val")
@@ -43,6 +45,15 @@ def main() -> None:
         "val/fg_ari_first_frame": first["val/fg_ari"],
         "hardware": hardware(),
     }
+    if args.grid:
+        import numpy as np
+
+        from sold_agent.logging.images import save_png
+        from sold_agent.train.pretrain import grid_image
+
+        grids = [grid_image(model, frames[e], torch.device("cpu")) for e in args.grid_episodes]
+        gap = np.full((grids[0].shape[0], 8, 3), 255, np.uint8)
+        save_png(np.concatenate([part for g in grids for part in (g, gap)][:-1], axis=1), args.grid)
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:

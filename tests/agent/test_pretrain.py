@@ -143,3 +143,20 @@ def test_the_data_must_match_the_preset_image_size(tmp_path):
     )
     with pytest.raises(ValueError, match=r"32×32 frames.*expects 64×64"):
         pretrain(debug_run(data, tmp_path / "run"))
+
+
+def test_micro_batches_give_the_same_step():
+    torch.manual_seed(0)
+    chosen = preset("debug")
+    images = torch.rand(4, 2, 3, 64, 64)
+    states = []
+    for micro in (0, 1, 3):
+        torch.manual_seed(1)
+        model = SAVi(chosen.savi)
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+        loss, norm = train_step(model, optimizer, images, 0.05, micro_batch=micro)
+        states.append((loss, norm, [p.grad.clone() for p in model.parameters()]))  # the clipped gradient
+    for loss, norm, params in states[1:]:
+        assert loss == pytest.approx(states[0][0], rel=1e-6) and norm == pytest.approx(states[0][1], rel=1e-4)
+        for a, b in zip(params, states[0][2], strict=True):
+            assert torch.allclose(a, b, atol=1e-7, rtol=1e-4)

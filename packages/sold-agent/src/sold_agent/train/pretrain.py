@@ -77,6 +77,8 @@ class PretrainRun:
     log_every: int | None = None
     val_episodes: int | None = None
     decode_chunk: int | None = None
+    micro_batch: int = 0
+    """process the batch this many sequences at a time, summing gradients (same step, less memory)"""
     max_minutes: float | None = None
     """stop (with a final evaluation, grid and checkpoint) once this much wall time has passed"""
     progress: bool | None = None
@@ -138,15 +140,24 @@ def _prepare_run_dir(run: PretrainRun) -> Path:
 
 
 def train_step(
-    model: SAVi, optimizer: torch.optim.Optimizer, images: torch.Tensor, grad_clip: float
+    model: SAVi, optimizer: torch.optim.Optimizer, images: torch.Tensor, grad_clip: float, micro_batch: int = 0
 ) -> tuple[float, float]:
-    """One gradient step on images (B, T, 3, H, W): MSE, global-norm clipping, Adam. -> (loss, grad norm)."""
-    loss = model(images).loss
+    """One gradient step on images (B, T, 3, H, W): MSE, global-norm clipping, Adam. -> (loss, grad norm).
+
+    With ``micro_batch`` > 0 the batch is processed that many sequences at a time and the gradients are
+    summed, each part's mean loss weighted by its share of the batch: the same loss and gradient as one
+    pass (up to float rounding), with the memory of one micro-batch (decision A9).
+    """
     optimizer.zero_grad(set_to_none=True)
-    loss.backward()
+    parts = images.split(micro_batch) if micro_batch > 0 else (images,)
+    loss = 0.0
+    for part in parts:
+        part_loss = model(part).loss * (part.shape[0] / images.shape[0])
+        part_loss.backward()
+        loss += part_loss.item()
     grad_norm = float(torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip))
     optimizer.step()
-    return loss.item(), grad_norm
+    return loss, grad_norm
 
 
 @torch.no_grad()
@@ -255,7 +266,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
             for group in optimizer.param_groups:
                 group["lr"] = lr
             images = to_float_images(train_set.sample(train_config.batch_size, train_config.seq_len, generator))
-            loss, grad_norm = train_step(model, optimizer, images.to(device), train_config.grad_clip)
+            loss, grad_norm = train_step(model, optimizer, images.to(device), train_config.grad_clip, run.micro_batch)
             done = step + 1
             final = done == run.steps or (deadline is not None and time.monotonic() >= deadline)
             running, count = running + loss, count + 1
