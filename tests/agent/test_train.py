@@ -145,3 +145,32 @@ def test_imagination_gradients_reach_only_the_actor():
     )
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
     assert all(p.requires_grad for p in agent.dynamics.parameters())  # unfrozen afterwards
+
+
+def test_an_update_with_chunked_decoding_matches_one_pass():
+    """Checkpointed decoding inside the update (decoder frozen for the image loss) gives the same losses."""
+    import dataclasses
+
+    import numpy as np
+
+    from sold_agent.data.replay import Window
+
+    rng = np.random.default_rng(0)
+    first = np.zeros((2, 5), bool)
+    first[:, 0] = True
+    window = Window(
+        rng.integers(0, 256, (2, 5, 64, 64, 3), dtype=np.uint8),
+        rng.uniform(-1, 1, (2, 5, 4)).astype(np.float32),
+        rng.normal(size=(2, 5)).astype(np.float32),
+        first,
+        np.zeros((2, 5), bool),
+    )
+    results = []
+    for chunk in (0, 2):
+        chosen = preset("debug")
+        chosen = dataclasses.replace(chosen, savi=dataclasses.replace(chosen.savi, decode_chunk=chunk))
+        torch.manual_seed(0)
+        agent = SOLDAgent(chosen, action_dim=4)
+        results.append(agent.train_step(window))
+    for key in ("train/reconstruction_loss", "train/image_loss", "train/dynamics_loss", "gradients/dynamics"):
+        assert results[0][key] == pytest.approx(results[1][key], rel=1e-5), key

@@ -126,14 +126,23 @@ def decode_frames(decoder: nn.Module, slots: torch.Tensor, chunk: int = 0) -> to
     4-channel outputs are kept for the backward pass, the hidden activations are recomputed (same gradients).
     """
     num_slots, dim = slots.shape[1:]
+    params = list(decoder.parameters())
+    wanted = [p.requires_grad for p in params]  # as at the forward pass, also when recomputed in the backward
 
     def run(part: torch.Tensor) -> torch.Tensor:
-        out = decoder(part.reshape(-1, dim))
+        current = [p.requires_grad for p in params]
+        for p, flag in zip(params, wanted, strict=True):
+            p.requires_grad_(flag)
+        try:
+            out = decoder(part.reshape(-1, dim))
+        finally:
+            for p, flag in zip(params, current, strict=True):
+                p.requires_grad_(flag)
         return out.view(part.shape[0], num_slots, *out.shape[1:])
 
-    if chunk <= 0 or not torch.is_grad_enabled():
-        if chunk <= 0:
-            return run(slots)
+    if chunk <= 0:
+        return run(slots)
+    if not torch.is_grad_enabled():
         return torch.cat([run(part) for part in slots.split(chunk)], dim=0)
     from torch.utils.checkpoint import checkpoint
 
