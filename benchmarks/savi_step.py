@@ -26,9 +26,11 @@ import json
 import os
 import platform
 import resource
-import subprocess
 import sys
 import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from fresh_process import run_in_fresh_process
 
 REFERENCE_PER_SAMPLE, REFERENCE_PER_STEP = 3.55, 4.7  # CPU-s, agent.md §17.5
 
@@ -111,22 +113,10 @@ def main() -> None:
     print("-" * len(header))
     peer_cpu: dict[tuple, float] = {}
     for label, name, batch, seq, variant in cases:
-        command = [
-            sys.executable,
-            __file__,
-            "--case",
-            f"{name},{batch},{seq},{variant}",
-            "--reps",
-            str(args.reps),
-            "--threads",
-            str(args.threads),
-        ]
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode != 0:
-            reason = "killed (out of memory?)" if done.returncode < 0 else done.stderr.strip().splitlines()[-1]
-            print(f"{label:<38} {batch:>4}×{seq:<2} failed: {reason}")
+        r = run_in_fresh_process(__file__, f"{name},{batch},{seq},{variant}", args.reps, args.threads)
+        if isinstance(r, str):
+            print(f"{label:<38} {batch:>4}×{seq:<2} failed: {r}")
             continue
-        r = json.loads(done.stdout.strip().splitlines()[-1])
         if variant == "peer":
             peer_cpu[(name, batch, seq)] = r["cpu"]
         reference = REFERENCE_PER_SAMPLE * batch + REFERENCE_PER_STEP if name == "paper" and seq == 8 else None

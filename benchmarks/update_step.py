@@ -19,9 +19,11 @@ import json
 import os
 import platform
 import resource
-import subprocess
 import sys
 import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from fresh_process import run_in_fresh_process
 
 REFERENCE_CPU_PER_SAMPLE = 154.0 / 8  # CPU-s, agent.md §17.5 (19.7 per sample by the linear fit)
 
@@ -110,22 +112,10 @@ def main() -> None:
     print(header)
     print("-" * len(header))
     for label, name, batch, chunk in cases:
-        command = [
-            sys.executable,
-            __file__,
-            "--case",
-            f"{name},{batch},{chunk}",
-            "--reps",
-            str(args.reps),
-            "--threads",
-            str(args.threads),
-        ]
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode != 0:
-            reason = "killed (out of memory?)" if done.returncode < 0 else done.stderr.strip().splitlines()[-1]
-            print(f"{label:<36} {batch:>4}×18 failed: {reason}")
+        r = run_in_fresh_process(__file__, f"{name},{batch},{chunk}", args.reps, args.threads)
+        if isinstance(r, str):
+            print(f"{label:<36} {batch:>4}×18 failed: {r}")
             continue
-        r = json.loads(done.stdout.strip().splitlines()[-1])
         ratio = f"{r['cpu'] / (REFERENCE_CPU_PER_SAMPLE * batch):.2f}" if name == "paper" else "-"
         print(
             f"{label:<36} {batch:>6} {r['params'] / 1e6:>7.2f}M {r['wall']:>7.1f} {r['cpu']:>7.1f} "
