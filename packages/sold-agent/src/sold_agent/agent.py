@@ -44,9 +44,8 @@ def model_sizes(preset: Preset) -> tuple[DynamicsConfig, SATConfig]:
 
 @dataclass
 class EpisodeState:
-    """What acting carries through an episode: the slot history (1, t, N, D)."""
+    """What acting carries through an episode: the slot history, one (1, N, D) entry per frame."""
 
-    slots: torch.Tensor | None = None
     history: list[torch.Tensor] = field(default_factory=list)
 
 
@@ -209,8 +208,8 @@ class SOLDAgent(nn.Module):
         if is_first:
             state = EpisodeState()
         image = to_float_images(torch.as_tensor(np.ascontiguousarray(obs), device=self.device))[None, None]
-        slots, _ = self.autoencoder.encode(image, prior_slots=state.slots)
-        state.slots = slots[:, -1]
+        prior = state.history[-1] if state.history else None
+        slots, _ = self.autoencoder.encode(image, prior_slots=prior)
         state.history.append(slots[:, -1])
         return state
 

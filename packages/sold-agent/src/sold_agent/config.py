@@ -198,8 +198,16 @@ class Preset:
     loop: LoopConfig = field(default_factory=LoopConfig)
 
 
-def preset(name: str) -> Preset:
-    """The named preset: 'paper' (default), 'small' (CPU) or 'debug' (tests)."""
+def preset(name: str, autoencoder: str = "savi") -> Preset:
+    """The named preset: 'paper' (default), 'small' (CPU) or 'debug' (tests); ``autoencoder='cnn'`` selects
+    the w/o-OCE ablation's autoencoder (A8)."""
+    if autoencoder not in ("savi", "cnn"):
+        raise ValueError(f"autoencoder must be 'savi' or 'cnn', got {autoencoder!r}")
+    chosen = _named_preset(name)
+    return dataclasses.replace(chosen, learn=dataclasses.replace(chosen.learn, autoencoder=autoencoder))
+
+
+def _named_preset(name: str) -> Preset:
     if name == "paper":
         return Preset("paper")
     if name == "small":

@@ -27,7 +27,6 @@ def frozen(*modules: nn.Module):
 class Rollout:
     slots: torch.Tensor  # (B, C + H, N, D): the context, then the imagined frames (with gradients)
     actions: torch.Tensor  # (B, H, A) imagined actions, taken at frames C − 1 .. C + H − 2
-    log_probs: torch.Tensor  # (B, H)
     entropies: torch.Tensor  # (B, H)
 
 
@@ -38,13 +37,12 @@ def imagine(dynamics: nn.Module, actor: nn.Module, slots: torch.Tensor, actions:
     dynamics predict frame C + k from the whole window. Gradients flow a_k → dynamics → later frames.
     """
     z, acted = slots, actions
-    taken, log_probs, entropies = [], [], []
+    taken, entropies = [], []
     for _ in range(horizon):
         dist = actor(z.detach(), start=z.shape[1] - 1)  # batch shape (B, 1)
         action = dist.rsample()  # (B, 1, A), unclamped (reference)
-        log_probs.append(dist.log_prob(action.detach())[:, 0])
         entropies.append(dist.entropy()[:, 0])
         taken.append(action[:, 0])
         acted = torch.cat([acted, action], dim=1)
         z = torch.cat([z, dynamics.rollout(z, acted, steps=1, num_context=z.shape[1])], dim=1)
-    return Rollout(z, torch.stack(taken, 1), torch.stack(log_probs, 1), torch.stack(entropies, 1))
+    return Rollout(z, torch.stack(taken, 1), torch.stack(entropies, 1))

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import tyro
 
 from sold_agent import envs
@@ -40,20 +38,15 @@ def load_agent(path: Path, device: str = "cpu") -> tuple[SOLDAgent, dict[str, An
     if state.get("kind") != "train":
         raise CheckpointError(f"{path} is a {state.get('kind')!r} checkpoint, not a `sold-agent train` one")
     config = state["config"]
-    chosen = preset(config["preset"])
-    chosen = dataclasses.replace(
-        chosen, learn=dataclasses.replace(chosen.learn, autoencoder=config["learn"]["autoencoder"])
-    )
-    env = envs.make_env(config["env"])
-    action_dim = int(np.prod(env.action_space.shape))
-    env.close()
+    chosen = preset(config["preset"], config["learn"]["autoencoder"])
+    action_dim = state["agent"]["model"]["dynamics.action.weight"].shape[1]  # Linear(A -> dim)
     agent = SOLDAgent(chosen, action_dim, device)
     agent.load_training_state(state["agent"])
     return agent, {**config, "checkpoint": str(path), "step": state["counters"][0]}
 
 
 def evaluate(run: EvaluateRun) -> dict[str, Any]:
-    from sold_agent.train.loop import evaluate_policy
+    from sold_agent.train.loop import evaluate_policy, video_frames
     from sold_envs.media import write_video
     from sold_envs.protocol import EvalRecord, RunWriter
 
@@ -78,8 +71,7 @@ def evaluate(run: EvaluateRun) -> dict[str, Any]:
     )
     RunWriter(out).eval(record)
     if run.video:
-        frames = [np.kron(f, np.ones((4, 4, 1), np.uint8)) for f in result["frames"]]
-        write_video(out / f"eval_{record.env_steps}.mp4", frames, fps=10)
+        write_video(out / f"eval_{record.env_steps}.mp4", video_frames(result["frames"]), fps=10)
     return {
         "out": str(out),
         "return_mean": record.return_mean,

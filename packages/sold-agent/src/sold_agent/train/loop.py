@@ -14,7 +14,6 @@ followed by a checkpoint. Run directory::
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import platform
 import random
@@ -36,8 +35,8 @@ from sold_agent.config import PresetName, preset, resolve_device, to_dict
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
-from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from sold_agent.train.pretrain import hardware, load_savi
+from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, restore_rng, rng_state, save_checkpoint
+from sold_agent.train.pretrain import hardware, savi_from_state
 
 LOGS = ("metrics.jsonl", "episodes.jsonl", "evals.jsonl")
 
@@ -71,11 +70,6 @@ class TrainRun:
     progress: bool | None = None
 
 
-def _preset(run: TrainRun):
-    chosen = preset(run.preset)
-    return dataclasses.replace(chosen, learn=dataclasses.replace(chosen.learn, autoencoder=run.autoencoder))
-
-
 def _run_dir(run: TrainRun) -> Path:
     out = Path(run.out) if run.out else Path("runs") / "sold" / run.env.replace("/", "-") / f"seed{run.seed}"
     if run.resume:
@@ -102,7 +96,7 @@ def _load_autoencoder(agent: SOLDAgent, path: Path) -> None:
             raise CheckpointError(
                 f"{path}: SAVi {name} {got} does not match the {agent.preset.name} preset's {getattr(expected, name)}"
             )
-    model, _ = load_savi(path)
+    model = savi_from_state(state)
     try:
         agent.autoencoder.load_state_dict(model.state_dict())
     except RuntimeError as error:
@@ -194,14 +188,18 @@ def evaluate_policy(agent: SOLDAgent, env: Any, episodes: int, seed: int, video:
 
 
 def _rng_state(rng: np.random.Generator, generator: torch.Generator, env: Any) -> dict[str, Any]:
+    """The pre-training RNG states (python, numpy, torch, CUDA, replay generator), the random-action
+    generator, and the env's np_random as it is before the next reset."""
     return {
+        **rng_state(generator),
         "actions": rng.bit_generator.state,
-        "generator": generator.get_state(),
-        "torch": torch.get_rng_state(),
-        "python": list(random.getstate()[1]),
-        "python_version": random.getstate()[0],
         "env": env.unwrapped.np_random.bit_generator.state,
     }
+
+
+def video_frames(frames: list[np.ndarray]) -> list[np.ndarray]:
+    """64×64 observations upscaled 4× (nearest) for the eval videos."""
+    return [np.kron(f, np.ones((4, 4, 1), np.uint8)) for f in frames]
 
 
 def _evaluate(agent, eval_env, loop, index: int, step: int, repeat: int, out: Path, writer, log, bar) -> dict:
@@ -225,8 +223,7 @@ def _evaluate(agent, eval_env, loop, index: int, step: int, repeat: int, out: Pa
         values["eval/success_rate"] = record.success_rate
     log.log(step, values, env_steps=env_steps)
     if loop.video and result["frames"]:
-        frames = [np.kron(f, np.ones((4, 4, 1), np.uint8)) for f in result["frames"]]  # 4× nearest upscaling
-        write_video(out / "videos" / f"eval_{env_steps}.mp4", frames, fps=10)
+        write_video(out / "videos" / f"eval_{env_steps}.mp4", video_frames(result["frames"]), fps=10)
     success = f", success {record.success_rate:.0%}" if record.success_rate is not None else ""
     bar.write(f"eval at {env_steps} env steps: return {record.return_mean:.2f}{success}", file=sys.stdout)
     return values
@@ -237,7 +234,7 @@ def train(run: TrainRun) -> dict[str, Any]:
 
     if run.steps < 1:
         raise ValueError("--steps must be >= 1")
-    chosen = _preset(run)
+    chosen = preset(run.preset, run.autoencoder)
     device = resolve_device(run.device)
     env = envs.make_env(run.env)
     eval_env = envs.make_env(run.env)
@@ -279,7 +276,7 @@ def train(run: TrainRun) -> dict[str, Any]:
     step, next_eval, evals_done, last_eval_step = 0, 0, 0, -1
     sums: dict[str, float] = {}
     count, last_return, pending_report, first_reset = 0, None, False, True
-    recorder = EpisodeRecorder(env, writer)
+    start_env_steps, start_episode = 0, 0
     if run.resume:
         state = load_checkpoint(out / "checkpoints" / "latest.pt", map_location=device)
         saved = state.get("config", {}) if state.get("kind") == "train" else None
@@ -299,11 +296,9 @@ def train(run: TrainRun) -> dict[str, Any]:
         step, next_eval, evals_done, last_eval_step = state["counters"]
         count, last_return, pending_report, first_reset = state["loop"]
         sums = dict(state["sums"])
-        recorder._own_steps, recorder.episodes = state["recorder"]
+        start_env_steps, start_episode = state["recorder"]
+        restore_rng(state["rng"], generator)
         rng.bit_generator.state = state["rng"]["actions"]
-        generator.set_state(state["rng"]["generator"])
-        torch.set_rng_state(state["rng"]["torch"])
-        random.setstate((state["rng"]["python_version"], tuple(state["rng"]["python"]), None))
         env.unwrapped.np_random.bit_generator.state = state["rng"]["env"]  # as it was before the next reset
         for name, size in state["logs"].items():  # drop what was written after the checkpoint
             if (out / name).exists():
@@ -311,6 +306,7 @@ def train(run: TrainRun) -> dict[str, Any]:
                     handle.truncate(size)
     else:
         writer.write_run_info(run_info(run, env, config, str(device)))
+    recorder = EpisodeRecorder(env, writer, start_env_steps=start_env_steps, start_episode=start_episode)
     log = MetricsLog(out, tensorboard=run.tensorboard)
     repeat = int(env.unwrapped.action_repeat)
     zeros = np.zeros(action_dim, np.float32)
@@ -343,7 +339,7 @@ def train(run: TrainRun) -> dict[str, Any]:
                             "sums": sums,
                             "agent": agent.training_state(),
                             "replay": replay.state_dict(),
-                            "recorder": [recorder._own_steps, recorder.episodes],
+                            "recorder": [recorder.env_steps, recorder.episodes],
                             "rng": _rng_state(rng, generator, env),
                             "logs": {n: (out / n).stat().st_size if (out / n).exists() else 0 for n in LOGS},
                         },

@@ -105,10 +105,15 @@ def load_savi(path: Path, device: str | torch.device = "cpu") -> tuple[SAVi, dic
     state = load_checkpoint(Path(path), map_location=device)
     if state.get("kind") != "pretrain":
         raise CheckpointError(f"{path} is a {state.get('kind')!r} checkpoint, not a SAVi pre-training one")
+    return savi_from_state(state).to(device).eval(), state
+
+
+def savi_from_state(state: dict[str, Any]) -> SAVi:
+    """The SAVi of a loaded pre-training checkpoint (its config and weights)."""
     values = {k.split(".", 1)[1]: v for k, v in state["config"].items() if k.startswith("savi.")}
-    model = SAVi(savi_from_dict(values)).to(device)
+    model = SAVi(savi_from_dict(values))
     model.load_state_dict(state["model"])
-    return model.eval(), state
+    return model
 
 
 def hardware() -> dict[str, Any]:

@@ -126,18 +126,9 @@ def decode_frames(decoder: nn.Module, slots: torch.Tensor, chunk: int = 0) -> to
     4-channel outputs are kept for the backward pass, the hidden activations are recomputed (same gradients).
     """
     num_slots, dim = slots.shape[1:]
-    params = list(decoder.parameters())
-    wanted = [p.requires_grad for p in params]  # as at the forward pass, also when recomputed in the backward
 
     def run(part: torch.Tensor) -> torch.Tensor:
-        current = [p.requires_grad for p in params]
-        for p, flag in zip(params, wanted, strict=True):
-            p.requires_grad_(flag)
-        try:
-            out = decoder(part.reshape(-1, dim))
-        finally:
-            for p, flag in zip(params, current, strict=True):
-                p.requires_grad_(flag)
+        out = decoder(part.reshape(-1, dim))
         return out.view(part.shape[0], num_slots, *out.shape[1:])
 
     if chunk <= 0:
@@ -146,8 +137,22 @@ def decode_frames(decoder: nn.Module, slots: torch.Tensor, chunk: int = 0) -> to
         return torch.cat([run(part) for part in slots.split(chunk)], dim=0)
     from torch.utils.checkpoint import checkpoint
 
-    parts = [checkpoint(run, part, use_reentrant=False) for part in slots.split(chunk)]
-    return torch.cat(parts, dim=0)
+    params = list(decoder.parameters())
+    wanted = [p.requires_grad for p in params]  # frozen or not, as in the forward pass
+
+    def recomputable(part: torch.Tensor) -> torch.Tensor:
+        """The backward recomputes with the parameters' requires_grad of the forward pass (the dynamics
+        image loss decodes through a frozen decoder and runs its backward after unfreezing)."""
+        current = [p.requires_grad for p in params]
+        for p, flag in zip(params, wanted, strict=True):
+            p.requires_grad_(flag)
+        try:
+            return run(part)
+        finally:
+            for p, flag in zip(params, current, strict=True):
+                p.requires_grad_(flag)
+
+    return torch.cat([checkpoint(recomputable, part, use_reentrant=False) for part in slots.split(chunk)], dim=0)
 
 
 __all__ = ["BroadcastDecoder", "UpsampleDecoder", "composite", "decode_frames", "make_decoder"]
