@@ -174,3 +174,15 @@ def test_an_update_with_chunked_decoding_matches_one_pass():
         results.append(agent.train_step(window))
     for key in ("train/reconstruction_loss", "train/image_loss", "train/dynamics_loss", "gradients/dynamics"):
         assert results[0][key] == pytest.approx(results[1][key], rel=1e-5), key
+
+
+def test_wo_oce_smoke_run_writes_the_same_results_schema(tmp_path):
+    """The w/o-OCE ablation (B3, `--autoencoder cnn`) writes a results folder the shared reader accepts."""
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "wo-oce"
+    train(run(out, None, autoencoder="cnn", steps=50))  # one update round: the CNN agent has 28M parameters
+    result = read_run(out)
+    assert result.info.method == "sold-wo-oce" and result.info.preset == "debug"
+    assert result.info.config["learn"]["autoencoder"] == "cnn" and result.info.pretrain_env_steps == 0
+    assert [e.env_steps for e in result.evals] == [0, 100] and len(result.episodes) == 2

@@ -16,6 +16,9 @@ from sold_envs.protocol import (
     RunWriter,
     SchemaError,
     config_sha256,
+    eval_episode_seed,
+    final_scores,
+    git_sha,
     read_run,
     run_dir_for,
 )
@@ -154,3 +157,28 @@ def test_malformed_eval_and_run_info_are_rejected(tmp_path):
     assert not (tmp_path / "evals.jsonl").exists()  # nothing was written
     with pytest.raises(SchemaError, match=r"no run\.json"):
         read_run(tmp_path / "missing")
+
+
+def test_final_scores_pool_the_last_evaluations(tmp_path):
+    writer = RunWriter(tmp_path)
+    writer.write_run_info(_info())
+    assert final_scores(read_run(tmp_path)) is None  # no evaluations yet: no score, never a zero
+    for steps, successes in [(0, [False, False]), (3000, [True, False]), (6000, [True, True]), (9000, [False, True])]:
+        writer.eval(EvalRecord.from_episodes(steps, [float(sum(successes))] * 2, successes, successes, 0.0))
+    run = read_run(tmp_path)
+    # the last three evaluations: 4 successes of 6 episodes; returns 1, 1, 2, 2, 1, 1
+    assert final_scores(run) == {"env_steps": 9000, "n_episodes": 6, "return_mean": 8 / 6, "success_rate": 4 / 6}
+    assert final_scores(run, last=1)["success_rate"] == 0.5
+    with pytest.raises(ValueError, match="last must be >= 1"):
+        final_scores(run, last=0)
+
+
+def test_eval_seeds_are_shared_and_disjoint():
+    assert [eval_episode_seed(0, i) for i in range(3)] == [10_000, 10_001, 10_002]
+    assert eval_episode_seed(2, 4) == 12_004
+    with pytest.raises(ValueError):
+        eval_episode_seed(0, 1_000)  # would collide with the next evaluation's seeds
+
+
+def test_git_sha_of_a_folder_outside_git(tmp_path):
+    assert git_sha(tmp_path) is None

@@ -130,28 +130,30 @@ def _pretrain_first(run: TrainRun, out: Path, device: str) -> Path:
 
 
 def run_info(run: TrainRun, env: Any, config: dict, device: str):
+    from sold_agent import __version__
     from sold_envs import __version__ as envs_version
-    from sold_envs.protocol import RunInfo, config_sha256
+    from sold_envs.protocol import RunInfo, config_sha256, cpu_description, git_sha
 
     unwrapped = env.unwrapped
     repeat = int(unwrapped.action_repeat)
     return RunInfo(
         method="sold" if run.autoencoder == "savi" else "sold-wo-oce",
-        method_version="0.1.0",
+        method_version=__version__,
         env_id=run.env,
         seed=run.seed,
-        action_repeat=int(unwrapped.action_repeat),
+        action_repeat=repeat,
         episode_length=int(unwrapped.max_episode_steps),
         observation_shape=list(env.observation_space.shape),
-        budget_env_steps=run.steps * int(unwrapped.action_repeat),
+        budget_env_steps=run.steps * repeat,
         config=config,
         config_sha256=config_sha256(config),
         sold_envs_version=envs_version,
         preset=run.preset,
+        git_sha=git_sha(__file__),
         # the random episodes behind a SAVi pre-trained by this command (25 agent steps each)
         pretrain_env_steps=0 if run.savi or run.autoencoder == "cnn" else run.pretrain_episodes * 25 * repeat,
         host=platform.node(),
-        device=device,
+        device=cpu_description() if device == "cpu" else f"{device} ({torch.cuda.get_device_name(device)})",
         start_time=datetime.now(timezone.utc).isoformat(timespec="seconds"),
     )
 
@@ -205,9 +207,10 @@ def video_frames(frames: list[np.ndarray]) -> list[np.ndarray]:
 def _evaluate(agent, eval_env, loop, index: int, step: int, repeat: int, out: Path, writer, log, bar) -> dict:
     """Evaluation episodes (seeds derived from the evaluation index) into evals.jsonl, metrics and a video."""
     from sold_envs.media import write_video
-    from sold_envs.protocol import EvalRecord
+    from sold_envs.protocol import EvalRecord, eval_episode_seed
 
-    result = evaluate_policy(agent, eval_env, loop.eval_episodes, 10_000 + 1_000 * index, loop.video)
+    # episode i is reset with eval_episode_seed(index, i), the protocol's seeds shared by every method
+    result = evaluate_policy(agent, eval_env, loop.eval_episodes, eval_episode_seed(index, 0), loop.video)
     env_steps = step * repeat
     record = EvalRecord.from_episodes(
         env_steps,

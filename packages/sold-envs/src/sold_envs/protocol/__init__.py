@@ -10,6 +10,7 @@ from sold_envs.protocol.recorder import EpisodeRecorder, action_repeat_of
 from sold_envs.protocol.schema import (
     EVAL_EPISODES,
     EVAL_EVERY_ENV_STEPS,
+    FINAL_EVALS,
     SEEDS,
     SUCCESS_DEFINITION,
     EpisodeRecord,
@@ -18,13 +19,16 @@ from sold_envs.protocol.schema import (
     Run,
     RunInfo,
     SchemaError,
+    eval_episode_seed,
+    final_scores,
     read_run,
 )
-from sold_envs.protocol.writer import RunWriter, config_sha256, run_dir_for
+from sold_envs.protocol.writer import RunWriter, config_sha256, cpu_description, git_sha, now, run_dir_for
 
 __all__ = [
     "EVAL_EPISODES",
     "EVAL_EVERY_ENV_STEPS",
+    "FINAL_EVALS",
     "SEEDS",
     "SUCCESS_DEFINITION",
     "EpisodeRecord",
@@ -37,6 +41,11 @@ __all__ = [
     "SchemaError",
     "action_repeat_of",
     "config_sha256",
+    "cpu_description",
+    "eval_episode_seed",
+    "final_scores",
+    "git_sha",
+    "now",
     "read_run",
     "run_dir_for",
 ]

@@ -13,6 +13,23 @@ EVAL_EVERY_ENV_STEPS = 3_000  # simulator steps between evaluations (SOLD's 1,50
 EVAL_EPISODES = 5  # deterministic-policy episodes per evaluation
 SEEDS = (0, 1, 2)  # the paper trains three seeds per task
 SUCCESS_DEFINITION = "final"  # success = info['success'] at the last agent step (paper); 'any' is also kept
+# A run's final score pools the episodes of its last FINAL_EVALS evaluations (15 episodes at the
+# defaults). The paper does not say how its "final success rates" were taken; this choice is ours,
+# fixed here before any run so every method is scored the same way.
+FINAL_EVALS = 3
+EVAL_SEED_BASE = 10_000  # evaluation k, episode i is reset with seed EVAL_SEED_BASE + 1_000 k + i
+
+
+def eval_episode_seed(eval_index: int, episode: int) -> int:
+    """The reset seed of episode ``episode`` of evaluation ``eval_index`` (0 = the first evaluation).
+
+    The same for every method and training seed, so methods are compared on the same episodes; disjoint
+    from the small training seeds for up to 1,000 episodes per evaluation.
+    """
+    if eval_index < 0 or not 0 <= episode < 1_000:
+        raise ValueError(f"eval_index must be >= 0 and episode in [0, 1000), got {eval_index}, {episode}")
+    return EVAL_SEED_BASE + 1_000 * eval_index + episode
+
 
 RUN_FILE, EPISODES_FILE, EVALS_FILE = "run.json", "episodes.jsonl", "evals.jsonl"
 
@@ -236,3 +253,24 @@ def read_run(path: str | Path) -> Run:
     episodes = _read_lines(path / EPISODES_FILE, EpisodeRecord, validate_episode)
     evals = _read_lines(path / EVALS_FILE, EvalRecord, validate_eval)
     return Run(path=path, info=info, episodes=episodes, evals=evals)
+
+
+def final_scores(run: Run, last: int = FINAL_EVALS) -> dict[str, Any] | None:
+    """Pooled score of the run's last ``last`` evaluations, or ``None`` for a run without evaluations.
+
+    Returns ``env_steps`` (of the last evaluation), ``n_episodes``, ``return_mean`` and ``success_rate``
+    (final-step successes over all pooled episodes; ``None`` for envs without a success signal).
+    """
+    if last < 1:
+        raise ValueError(f"last must be >= 1, got {last}")
+    if not run.evals:
+        return None
+    pooled = run.evals[-last:]
+    returns = [r for e in pooled for r in e.returns]
+    finals = None if any(e.successes_final is None for e in pooled) else [s for e in pooled for s in e.successes_final]
+    return {
+        "env_steps": pooled[-1].env_steps,
+        "n_episodes": len(returns),
+        "return_mean": sum(returns) / len(returns),
+        "success_rate": None if finals is None else sum(finals) / len(finals),
+    }

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import subprocess
 import tempfile
 from dataclasses import replace
 from datetime import datetime, timezone
@@ -33,6 +34,33 @@ def config_sha256(config: dict[str, Any]) -> str:
 def run_dir_for(root: str | Path, method: str, env_id: str, seed: int) -> Path:
     """The default run directory: ``<root>/<method>/<env id, path-safe>/seed<k>``."""
     return Path(root) / method / env_id.replace("/", "-") / f"seed{seed}"
+
+
+def git_sha(path: str | Path) -> str | None:
+    """The commit checked out in the git work tree holding ``path`` (``+dirty`` with local changes), or None."""
+    folder = Path(path).resolve()
+    folder = folder if folder.is_dir() else folder.parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=folder,
+                               capture_output=True, text=True, check=True)  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
+def cpu_description() -> str:
+    """``'cpu (<model name>, <n> cores)'`` for ``run.json``'s ``device`` (the model from /proc/cpuinfo)."""
+    model = None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    cores = f"{os.cpu_count()} cores"
+    return f"cpu ({model}, {cores})" if model else f"cpu ({cores})"
 
 
 def now() -> str:
