@@ -1,0 +1,124 @@
+"""Deterministic evaluation of a SheepRL DreamerV3 checkpoint into ``evals.jsonl`` (baselines.md §2.3, §5).
+
+SheepRL's own ``test()`` plays one episode and ignores ``info['success']``; here the checkpoint's player
+plays the protocol's episodes (``n_episodes``, seeds ``eval_episode_seed``) with greedy actions, and the
+result is one ``EvalRecord`` keyed by simulator steps.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+CHECKPOINT_NAME = re.compile(r"ckpt_(\d+)_(\d+)\.ckpt$")
+
+
+def checkpoint_policy_step(path: str | Path) -> int:
+    """SheepRL names checkpoints ``ckpt_<policy step>_<rank>.ckpt``; policy steps = agent steps × num_envs."""
+    match = CHECKPOINT_NAME.search(str(path))
+    if match is None:
+        raise ValueError(f"{path} is not a SheepRL checkpoint name (ckpt_<policy step>_<rank>.ckpt)")
+    return int(match.group(1))
+
+
+def load_run_config(checkpoint: str | Path) -> Any:
+    """The resolved ``config.yaml`` SheepRL saved next to the checkpoint folder, as a SheepRL dotdict."""
+    from omegaconf import OmegaConf
+    from sheeprl.utils import fs
+    from sheeprl.utils.utils import dotdict
+
+    path = Path(fs.run_config(str(checkpoint)))
+    if not path.exists():
+        raise FileNotFoundError(f"{checkpoint}: no {path} (is this a SheepRL run's checkpoint?)")
+    return dotdict(OmegaConf.to_container(OmegaConf.load(path), resolve=True))
+
+
+def _eval_env(cfg: Any):
+    """The env as SheepRL's player sees it (dict obs, CHW uint8), without our episode recorder."""
+    from sheeprl.utils.env import make_env as sheeprl_make_env
+
+    cfg = copy.deepcopy(cfg)
+    cfg.env.wrapper.run_dir = None  # evaluation episodes are not training episodes
+    cfg.env.capture_video = False
+    return sheeprl_make_env(cfg, cfg.seed, 0, None, "eval")()
+
+
+def play_episodes(player: Any, fabric: Any, cfg: Any, seeds: list[int]) -> dict[str, Any]:
+    """Greedy episodes from ``reset(seed=s)`` for each seed -> returns, final and any-step successes."""
+    from sheeprl.algos.dreamer_v3.utils import prepare_obs
+
+    env = _eval_env(cfg)
+    returns, finals, anys, has_success = [], [], [], True
+    try:
+        for seed in seeds:
+            obs, info = env.reset(seed=seed)
+            player.num_envs = 1
+            player.init_states()
+            total, success_any, done = 0.0, False, False
+            while not done:
+                torch_obs = prepare_obs(fabric, obs, cnn_keys=cfg.algo.cnn_keys.encoder)
+                actions = player.get_actions(torch_obs, greedy=True)
+                action = torch.cat(actions, -1).cpu().numpy().reshape(env.action_space.shape)
+                obs, reward, terminated, truncated, info = env.step(action)
+                done = bool(terminated or truncated)
+                total += float(reward)
+                has_success &= "success" in info
+                success_any |= bool(info.get("success", False))
+            returns.append(total)
+            finals.append(bool(info.get("success", False)))
+            anys.append(success_any)
+    finally:
+        env.close()
+    return {
+        "returns": returns,
+        "successes_final": finals if has_success else None,
+        "successes_any": anys if has_success else None,
+    }
+
+
+def evaluate_state(
+    fabric: Any, cfg: Any, state: dict[str, Any], policy_step: int, n_episodes: int, checkpoint: str | None
+):
+    """Build a player from a checkpoint's weights and evaluate it -> an ``EvalRecord``.
+
+    ``env_steps`` = policy steps × the env's own action repeat (SheepRL's ``env.action_repeat`` is 1,
+    baselines.md B1). Evaluation index k = env_steps // (checkpoint.every × repeat), so the seeds match
+    SOLD's evaluation at the same point of training. Torch's RNG is forked: evaluating inside a training
+    run leaves the training's random stream as it was.
+    """
+    import gymnasium
+    from sheeprl.algos.dreamer_v3_5.agent import build_agent
+
+    from sold_envs.protocol import EvalRecord, action_repeat_of, eval_episode_seed
+
+    env = _eval_env(cfg)
+    try:
+        repeat = action_repeat_of(env)
+        obs_space, action_space = env.observation_space, env.action_space
+    finally:
+        env.close()
+    if not isinstance(action_space, gymnasium.spaces.Box):
+        raise TypeError(f"expected continuous actions, got {action_space}")
+    env_steps = policy_step * repeat * max(1, int(cfg.env.action_repeat))
+    every = max(1, int(cfg.checkpoint.every)) * repeat
+    index = env_steps // every
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(eval_episode_seed(index, 0))
+        *_, player = build_agent(
+            fabric, tuple(action_space.shape), True, cfg, obs_space, state["world_model"], state["actor"]
+        )
+        with torch.no_grad():
+            result = play_episodes(player, fabric, cfg, [eval_episode_seed(index, i) for i in range(n_episodes)])
+    return EvalRecord.from_episodes(
+        env_steps,
+        result["returns"],
+        result["successes_final"],
+        result["successes_any"],
+        wall_time=time.time(),
+        checkpoint=checkpoint,
+    )
