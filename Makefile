@@ -7,7 +7,7 @@ TOOLS   ?= .venv-tools
 RUN     ?= runs/demo-$(shell date +%Y%m%d-%H%M%S)
 export MUJOCO_GL ?= egl
 
-.PHONY: demo install install-agent test test-slow lint bench bench-agent gallery clean
+.PHONY: demo install install-agent install-results test test-slow lint bench bench-agent gallery aggregate clean
 
 demo: install
 	$(VENV)/bin/sold-envs demo --out $(RUN)
@@ -25,6 +25,17 @@ install-agent: $(VENV)/.installed-agent  # sold-agent (and torch's CPU build) in
 $(VENV)/.installed-agent: $(VENV)/.installed packages/sold-agent/pyproject.toml
 	$(VENV)/bin/pip install -q -c constraints.txt -e packages/sold-envs -e packages/sold-agent
 	touch $@
+
+install-results: .venv-results/.installed  # the results scripts (rliable, matplotlib, submitit) in their own venv
+
+.venv-results/.installed: constraints.txt results/requirements.txt packages/sold-envs/pyproject.toml
+	$(PY) -m venv .venv-results
+	.venv-results/bin/pip install -q --upgrade pip
+	.venv-results/bin/pip install -q -c constraints.txt -e packages/sold-envs -r results/requirements.txt
+	touch $@
+
+aggregate: install-results  # Table 1 and the curves from the committed runs, into results/tables/
+	.venv-results/bin/python -m results.aggregate results/bounds results/sold_small_cpu --out results/tables
 
 $(TOOLS)/.installed:
 	$(PY) -m venv $(TOOLS)
@@ -51,4 +62,4 @@ gallery: install
 	$(VENV)/bin/sold-envs gallery --out docs/gallery.png
 
 clean:
-	rm -rf $(VENV) $(TOOLS) .tox
+	rm -rf $(VENV) $(TOOLS) .venv-results .tox

@@ -186,3 +186,13 @@ def test_wo_oce_smoke_run_writes_the_same_results_schema(tmp_path):
     assert result.info.method == "sold-wo-oce" and result.info.preset == "debug"
     assert result.info.config["learn"]["autoencoder"] == "cnn" and result.info.pretrain_env_steps == 0
     assert [e.env_steps for e in result.evals] == [0, 100] and len(result.episodes) == 2
+
+
+def test_default_run_directories_keep_the_two_methods_apart(tmp_path, monkeypatch):
+    from sold_agent.train.loop import _run_dir
+
+    monkeypatch.chdir(tmp_path)
+    sold = _run_dir(TrainRun(env=ENV, seed=1))
+    ablation = _run_dir(TrainRun(env=ENV, seed=1, autoencoder="cnn"))
+    assert sold == tmp_path.joinpath("runs/sold/SOLD-ReachSpecific-v0/seed1").relative_to(tmp_path)
+    assert ablation.parts[:2] == ("runs", "sold-wo-oce") and ablation.is_dir()

@@ -53,7 +53,7 @@ class TrainRun:
     seed: int = 0
     device: str = "auto"
     out: Path | None = None
-    """run directory (default runs/sold/<env>/seed<k>)"""
+    """run directory (default runs/<sold|sold-wo-oce>/<env>/seed<k>)"""
     savi: Path | None = None
     """a pre-trained SAVi checkpoint (sold-agent pretrain); its model sizes must match the preset"""
     autoencoder: Literal["savi", "cnn"] = "savi"
@@ -70,8 +70,15 @@ class TrainRun:
     progress: bool | None = None
 
 
+def method_name(run: TrainRun) -> str:
+    """The method in the results: SOLD, or the w/o-OCE ablation with the CNN autoencoder (B3)."""
+    return "sold" if run.autoencoder == "savi" else "sold-wo-oce"
+
+
 def _run_dir(run: TrainRun) -> Path:
-    out = Path(run.out) if run.out else Path("runs") / "sold" / run.env.replace("/", "-") / f"seed{run.seed}"
+    from sold_envs.protocol import run_dir_for
+
+    out = Path(run.out) if run.out else run_dir_for("runs", method_name(run), run.env, run.seed)
     if run.resume:
         if not (out / "checkpoints" / "latest.pt").exists():
             raise CheckpointError(f"--resume: {out} has no checkpoints/latest.pt")
@@ -137,7 +144,7 @@ def run_info(run: TrainRun, env: Any, config: dict, device: str):
     unwrapped = env.unwrapped
     repeat = int(unwrapped.action_repeat)
     return RunInfo(
-        method="sold" if run.autoencoder == "savi" else "sold-wo-oce",
+        method=method_name(run),
         method_version=__version__,
         env_id=run.env,
         seed=run.seed,
