@@ -27,6 +27,14 @@ from sold_envs.protocol import FINAL_EVALS
 DEFAULT_OUT = Path("runs") / "aggregate"
 
 
+def shown(path: str | Path) -> str:
+    """``path`` relative to the working directory where it lies below it (summaries stay movable)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def safe_name(text: str) -> str:
     """A file-name-safe form of a preset label."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "unnamed"
@@ -75,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     paper_md.write_text(render_paper_table(paper))
     written.append(paper_md)
     summary: dict[str, object] = {
-        "paper_dir": str(args.paper_dir),
+        "paper_dir": shown(args.paper_dir),
         "paper_table": str(paper_md),
         "final_evals": FINAL_EVALS,
         "bootstrap_reps": args.reps,
@@ -106,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             "table_csv": str(csv_path),
             "curves": [str(p) for p in plots],
             "n_runs": table.n_runs,
-            "runs": sorted(str(r.path) for r in preset_runs),
+            "runs": sorted(shown(r.path) for r in preset_runs),
             "methods": sorted({r.info.method for r in preset_runs}),
             "env_ids": sorted({r.info.env_id for r in preset_runs}),
             "hardware": table.hardware,

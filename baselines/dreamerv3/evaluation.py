@@ -48,32 +48,28 @@ def _eval_env(cfg: Any):
     return sheeprl_make_env(cfg, cfg.seed, 0, None, "eval")()
 
 
-def play_episodes(player: Any, fabric: Any, cfg: Any, seeds: list[int]) -> dict[str, Any]:
-    """Greedy episodes from ``reset(seed=s)`` for each seed -> returns, final and any-step successes."""
+def play_episodes(player: Any, fabric: Any, cfg: Any, env: Any, seeds: list[int]) -> dict[str, Any]:
+    """Greedy episodes from ``env.reset(seed=s)`` for each seed -> returns, final and any-step successes."""
     from sheeprl.algos.dreamer_v3.utils import prepare_obs
 
-    env = _eval_env(cfg)
     returns, finals, anys, has_success = [], [], [], True
-    try:
-        for seed in seeds:
-            obs, info = env.reset(seed=seed)
-            player.num_envs = 1
-            player.init_states()
-            total, success_any, done = 0.0, False, False
-            while not done:
-                torch_obs = prepare_obs(fabric, obs, cnn_keys=cfg.algo.cnn_keys.encoder)
-                actions = player.get_actions(torch_obs, greedy=True)
-                action = torch.cat(actions, -1).cpu().numpy().reshape(env.action_space.shape)
-                obs, reward, terminated, truncated, info = env.step(action)
-                done = bool(terminated or truncated)
-                total += float(reward)
-                has_success &= "success" in info
-                success_any |= bool(info.get("success", False))
-            returns.append(total)
-            finals.append(bool(info.get("success", False)))
-            anys.append(success_any)
-    finally:
-        env.close()
+    for seed in seeds:
+        obs, info = env.reset(seed=seed)
+        player.num_envs = 1
+        player.init_states()
+        total, success_any, done = 0.0, False, False
+        while not done:
+            torch_obs = prepare_obs(fabric, obs, cnn_keys=cfg.algo.cnn_keys.encoder)
+            actions = player.get_actions(torch_obs, greedy=True)
+            action = torch.cat(actions, -1).cpu().numpy().reshape(env.action_space.shape)
+            obs, reward, terminated, truncated, info = env.step(action)
+            done = bool(terminated or truncated)
+            total += float(reward)
+            has_success &= "success" in info
+            success_any |= bool(info.get("success", False))
+        returns.append(total)
+        finals.append(bool(info.get("success", False)))
+        anys.append(success_any)
     return {
         "returns": returns,
         "successes_final": finals if has_success else None,
@@ -98,22 +94,22 @@ def evaluate_state(
 
     env = _eval_env(cfg)
     try:
+        if not isinstance(env.action_space, gymnasium.spaces.Box):
+            raise TypeError(f"expected continuous actions, got {env.action_space}")
         repeat = action_repeat_of(env)
-        obs_space, action_space = env.observation_space, env.action_space
+        env_steps = policy_step * repeat * max(1, int(cfg.env.action_repeat))
+        index = env_steps // (max(1, int(cfg.checkpoint.every)) * repeat)
+        seeds = [eval_episode_seed(index, i) for i in range(n_episodes)]
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seeds[0])
+            *_, player = build_agent(
+                fabric, tuple(env.action_space.shape), True, cfg, env.observation_space, state["world_model"],
+                state["actor"],
+            )  # fmt: skip
+            with torch.no_grad():
+                result = play_episodes(player, fabric, cfg, env, seeds)
     finally:
         env.close()
-    if not isinstance(action_space, gymnasium.spaces.Box):
-        raise TypeError(f"expected continuous actions, got {action_space}")
-    env_steps = policy_step * repeat * max(1, int(cfg.env.action_repeat))
-    every = max(1, int(cfg.checkpoint.every)) * repeat
-    index = env_steps // every
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(eval_episode_seed(index, 0))
-        *_, player = build_agent(
-            fabric, tuple(action_space.shape), True, cfg, obs_space, state["world_model"], state["actor"]
-        )
-        with torch.no_grad():
-            result = play_episodes(player, fabric, cfg, [eval_episode_seed(index, i) for i in range(n_episodes)])
     return EvalRecord.from_episodes(
         env_steps,
         result["returns"],
