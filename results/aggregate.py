@@ -22,17 +22,9 @@ from results.curves import plot_curves
 from results.paper_numbers import PAPER_DIR, load_paper_numbers
 from results.stats import DEFAULT_REPS
 from results.tables import build_table, csv_rows, render_markdown, render_paper_table, write_csv
-from sold_envs.protocol import FINAL_EVALS
+from sold_envs.protocol import FINAL_EVALS, relative_path
 
 DEFAULT_OUT = Path("runs") / "aggregate"
-
-
-def shown(path: str | Path) -> str:
-    """``path`` relative to the working directory where it lies below it (summaries stay movable)."""
-    try:
-        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
 
 
 def safe_name(text: str) -> str:
@@ -83,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     paper_md.write_text(render_paper_table(paper))
     written.append(paper_md)
     summary: dict[str, object] = {
-        "paper_dir": shown(args.paper_dir),
+        "paper_dir": relative_path(args.paper_dir),
         "paper_table": str(paper_md),
         "final_evals": FINAL_EVALS,
         "bootstrap_reps": args.reps,
@@ -114,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             "table_csv": str(csv_path),
             "curves": [str(p) for p in plots],
             "n_runs": table.n_runs,
-            "runs": sorted(shown(r.path) for r in preset_runs),
+            "runs": sorted(relative_path(r.path) for r in preset_runs),
             "methods": sorted({r.info.method for r in preset_runs}),
             "env_ids": sorted({r.info.env_id for r in preset_runs}),
             "hardware": table.hardware,

@@ -31,21 +31,11 @@ class EvalCheckpointCallback(CheckpointCallback):
         if self.run_dir is None or not fabric.is_global_zero:
             return
         from baselines.dreamerv3.evaluation import checkpoint_policy_step, evaluate_state, load_run_config
-        from sold_envs.protocol import RunWriter
+        from sold_envs.protocol import RunWriter, relative_path
 
         cfg = load_run_config(ckpt_path)
-        name = _relative(ckpt_path, self.run_dir)
+        name = relative_path(ckpt_path, self.run_dir)  # run folders stay movable
         record = evaluate_state(fabric, cfg, state, checkpoint_policy_step(ckpt_path), self.n_episodes, name)
         RunWriter(self.run_dir).eval(record)
         rate = "-" if record.success_rate is None else f"{record.success_rate:.2f}"
         fabric.print(f"eval @ {record.env_steps} env steps: return {record.return_mean:.2f}, success {rate}")
-
-
-def _relative(path: str, root: str) -> str:
-    """``path`` relative to the run directory when it lies inside it (run folders stay movable)."""
-    from pathlib import Path
-
-    try:
-        return str(Path(path).resolve().relative_to(Path(root).resolve()))
-    except ValueError:
-        return str(path)

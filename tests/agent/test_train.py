@@ -83,6 +83,8 @@ def test_smoke_run_writes_metrics_checkpoint_videos_pngs_and_the_results_schema(
     scored = evaluate(EvaluateRun(checkpoint=out, episodes=2, device="cpu", video=True))
     assert len(scored["returns"]) == 2 and 0.0 <= scored["success_rate"] <= 1.0
     assert (out / "evaluate" / "evals.jsonl").exists() and (out / "evaluate" / "eval_400.mp4").exists()
+    record = json.loads((out / "evaluate" / "evals.jsonl").read_text())
+    assert record["checkpoint"] == "checkpoints/latest.pt"  # relative to the run folder, not this machine's path
 
 
 def test_resume_after_an_interruption_gives_the_same_run(debug_savi, tmp_path, monkeypatch):

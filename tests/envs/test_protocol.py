@@ -20,6 +20,7 @@ from sold_envs.protocol import (
     final_scores,
     git_sha,
     read_run,
+    relative_path,
     run_dir_for,
 )
 
@@ -182,3 +183,9 @@ def test_eval_seeds_are_shared_and_disjoint():
 
 def test_git_sha_of_a_folder_outside_git(tmp_path):
     assert git_sha(tmp_path) is None
+
+
+def test_relative_path_keeps_paths_outside_the_base(tmp_path):
+    inside = tmp_path / "run" / "checkpoints" / "latest.pt"
+    assert relative_path(inside, tmp_path / "run") == "checkpoints/latest.pt"
+    assert relative_path("/elsewhere/savi.pt", tmp_path) == "/elsewhere/savi.pt"

@@ -48,7 +48,7 @@ def load_agent(path: Path, device: str = "cpu") -> tuple[SOLDAgent, dict[str, An
 def evaluate(run: EvaluateRun) -> dict[str, Any]:
     from sold_agent.train.loop import evaluate_policy, video_frames
     from sold_envs.media import write_video
-    from sold_envs.protocol import EvalRecord, RunWriter
+    from sold_envs.protocol import EvalRecord, RunWriter, relative_path
 
     if run.episodes < 1:
         raise ValueError("--episodes must be >= 1")
@@ -60,14 +60,15 @@ def evaluate(run: EvaluateRun) -> dict[str, Any]:
         repeat = int(env.unwrapped.action_repeat)
     finally:
         env.close()
-    out = Path(run.out) if run.out else Path(config["checkpoint"]).parent.parent / "evaluate"
+    run_dir = Path(config["checkpoint"]).parent.parent
+    out = Path(run.out) if run.out else run_dir / "evaluate"
     record = EvalRecord.from_episodes(
         config["step"] * repeat,
         result["returns"],
         result["success_final"],
         result["success_any"],
         time.time(),
-        config["checkpoint"],
+        relative_path(config["checkpoint"], run_dir),  # e.g. checkpoints/latest.pt: the run folder stays movable
     )
     RunWriter(out).eval(record)
     if run.video:

@@ -240,7 +240,7 @@ def _evaluate(agent, eval_env, loop, index: int, step: int, repeat: int, out: Pa
 
 
 def train(run: TrainRun) -> dict[str, Any]:
-    from sold_envs.protocol import EpisodeRecorder, RunWriter
+    from sold_envs.protocol import EpisodeRecorder, RunWriter, relative_path
 
     if run.steps < 1:
         raise ValueError("--steps must be >= 1")
@@ -264,7 +264,8 @@ def train(run: TrainRun) -> dict[str, Any]:
     if run.autoencoder == "cnn" and run.savi is None:
         config["savi_checkpoint"] = None
     else:
-        config["savi_checkpoint"] = str(run.savi) if run.savi else "pretrain/savi/checkpoints/best.pt"
+        # relative to the working directory where it lies below it: no machine's absolute paths in run.json
+        config["savi_checkpoint"] = relative_path(run.savi) if run.savi else "pretrain/savi/checkpoints/best.pt"
     if not run.resume:
         if run.savi is not None:
             _load_autoencoder(agent, run.savi)

@@ -23,7 +23,15 @@ from sold_envs.protocol.schema import (
     final_scores,
     read_run,
 )
-from sold_envs.protocol.writer import RunWriter, config_sha256, cpu_description, git_sha, now, run_dir_for
+from sold_envs.protocol.writer import (
+    RunWriter,
+    config_sha256,
+    cpu_description,
+    git_sha,
+    now,
+    relative_path,
+    run_dir_for,
+)
 
 __all__ = [
     "EVAL_EPISODES",
@@ -47,5 +55,6 @@ __all__ = [
     "git_sha",
     "now",
     "read_run",
+    "relative_path",
     "run_dir_for",
 ]

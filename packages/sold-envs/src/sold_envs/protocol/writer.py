@@ -36,6 +36,19 @@ def run_dir_for(root: str | Path, method: str, env_id: str, seed: int) -> Path:
     return Path(root) / method / env_id.replace("/", "-") / f"seed{seed}"
 
 
+def relative_path(path: str | Path, base: str | Path | None = None) -> str:
+    """``path`` relative to ``base`` (default: the working directory) when it lies below it, else as given.
+
+    For paths written into results files, so that run folders and summaries do not carry one machine's
+    absolute paths.
+    """
+    base = Path.cwd() if base is None else Path(base)
+    try:
+        return str(Path(path).resolve().relative_to(base.resolve()))
+    except ValueError:
+        return str(path)
+
+
 def git_sha(path: str | Path) -> str | None:
     """The commit checked out in the git work tree holding ``path`` (``+dirty`` with local changes), or None."""
     folder = Path(path).resolve()
