@@ -66,8 +66,13 @@ def test_paper_parameter_count_matches_the_spec():
 def test_initialisation_follows_the_reference():
     """agent.md §2.6 / §2.2: zero biases, initial slots within sqrt(6/((N+1)·D)), orthogonal GRU weight_hh."""
     savi = model("paper")
+    gru = savi.corrector.gru
+    # named explicitly: a filter on names ending in "bias" missed the GRU's bias_ih and bias_hh
+    assert torch.count_nonzero(gru.bias_ih) == 0 and torch.count_nonzero(gru.bias_hh) == 0
+    biases = [name for name, _ in savi.named_parameters() if "bias" in name.rsplit(".", 1)[-1]]
+    assert "corrector.gru.bias_ih" in biases and "corrector.gru.bias_hh" in biases
     for name, param in savi.named_parameters():
-        if name.endswith("bias"):
+        if name in biases:
             assert torch.count_nonzero(param) == 0, name
     bound = math.sqrt(6 / (8 * 128))
     assert abs(bound - 0.0765) < 1e-4

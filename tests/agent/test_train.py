@@ -198,3 +198,52 @@ def test_default_run_directories_keep_the_two_methods_apart(tmp_path, monkeypatc
     ablation = _run_dir(TrainRun(env=ENV, seed=1, autoencoder="cnn"))
     assert sold == tmp_path.joinpath("runs/sold/SOLD-ReachSpecific-v0/seed1").relative_to(tmp_path)
     assert ablation.parts[:2] == ("runs", "sold-wo-oce") and ablation.is_dir()
+
+
+def test_resume_with_a_larger_budget_continues_the_run(debug_savi, tmp_path):
+    """The replay capacity follows --steps; a resumed run given more steps loads the smaller buffer."""
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "grow"
+    train(run(out, debug_savi, steps=100))
+    last = train(run(out, debug_savi, steps=150, resume=True))
+    assert set(last) == {"eval/episode_return", "eval/success_rate"}
+    result = read_run(out)
+    assert [e.env_steps for e in result.evals] == [0, 200, 300] and result.episodes[-1].env_steps == 300
+    state = torch.load(out / "checkpoints" / "latest.pt", weights_only=True)
+    assert state["counters"][0] == 150 and state["replay"]["capacity"] > 100 + 100 // 25 + 2
+
+
+def test_state_slot_run_writes_sold_state_results(tmp_path):
+    """--autoencoder state: no images in the update, method sold-state, the slots cached in the replay."""
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "state"
+    train(run(out, None, autoencoder="state", steps=100))
+    result = read_run(out)
+    assert result.info.method == "sold-state" and result.info.config["learn"]["autoencoder"] == "state"
+    assert result.info.config["savi_checkpoint"] is None and result.info.pretrain_env_steps == 0
+    trained = [m for m in records(out, "metrics.jsonl") if "train/slot_loss" in m]
+    assert trained and "train/image_loss" not in trained[0] and "imagine/return" in trained[0]
+    replay = torch.load(out / "checkpoints" / "latest.pt", weights_only=True)["replay"]
+    assert replay["arrays"]["slots"].shape[1:] == (6, 14)  # gripper + 5 objects (Reach: no separate goal)
+    assert not (out / "images").exists()  # nothing to decode
+    with pytest.raises(ValueError, match="no use with --autoencoder state"):
+        train(run(tmp_path / "x", debug_savi_path(tmp_path), autoencoder="state"))
+
+
+def debug_savi_path(tmp_path):
+    path = tmp_path / "not-used.pt"
+    path.write_bytes(b"")
+    return path
+
+
+def test_debug_preset_end_to_end_with_its_own_pretraining(tmp_path):
+    """`sold-agent train --preset debug` without --savi: collect, pre-train, train, evaluate (≈1 min here)."""
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "e2e"
+    train(run(out, None, steps=100))
+    assert (out / "pretrain" / "savi" / "checkpoints" / "best.pt").exists()
+    result = read_run(out)
+    assert result.info.pretrain_env_steps == 16 * 25 * 2 and [e.env_steps for e in result.evals] == [0, 200]

@@ -16,6 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from sold_agent import envs
 from sold_agent.behavior.actor import Actor
 from sold_agent.behavior.critic import EMATarget, TwoHotModel
 from sold_agent.behavior.imagination import frozen, imagine
@@ -28,6 +29,8 @@ from sold_agent.nn.normalize import ReturnNormalizer
 from sold_agent.world_model.cnn_autoencoder import CNNAutoencoder
 from sold_agent.world_model.dynamics import OCVPSeq
 from sold_agent.world_model.savi.model import SAVi
+from sold_agent.world_model.state_slots import FEATURES as STATE_FEATURES
+from sold_agent.world_model.state_slots import StateSlots
 
 GROUPS = ("autoencoder", "dynamics", "reward", "actor", "critic")
 
@@ -44,9 +47,39 @@ def model_sizes(preset: Preset) -> tuple[DynamicsConfig, SATConfig]:
 
 @dataclass
 class EpisodeState:
-    """What acting carries through an episode: the slot history, one (1, N, D) entry per frame."""
+    """What acting carries through an episode: the slot history, one (1, N, D) entry per frame, and (state
+    slots) the entity positions of the last frame, for velocities."""
 
     history: list[torch.Tensor] = field(default_factory=list)
+    positions: np.ndarray | None = None
+
+
+class NoAutoencoder(nn.Module):
+    """The state agent's stand-in (R5): slots come from the env's info, there is nothing to encode or train."""
+
+    def forward(self, images: torch.Tensor) -> None:
+        raise RuntimeError("state slots are built from the env's info, not from images")
+
+
+def imagination_starts(
+    slots: torch.Tensor, actions: torch.Tensor, context: int, mode: str, count: int = 0
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Contexts to imagine from (R3). slots (B, T, N, D); actions (B, T, A) with actions[:, j] leading to
+    frame j. 'context': the first C frames of each window -> (B, C, N, D), (B, C − 1, A). 'all': every window
+    of C consecutive frames, start-major -> (B·(T − C + 1), C, N, D), (B·(T − C + 1), C − 1, A); with
+    ``count`` > 0 a random subset of that many of them (torch's global generator, so seeded runs repeat)."""
+    if mode == "context":
+        return slots[:, :context], actions[:, 1:context]
+    if mode != "all":
+        raise ValueError(f"imagine_from must be 'context' or 'all', got {mode!r}")
+    t = slots.shape[1]
+    starts = range(t - context + 1)
+    contexts = torch.cat([slots[:, s : s + context] for s in starts])
+    acted = torch.cat([actions[:, s + 1 : s + context] for s in starts])
+    if 0 < count < contexts.shape[0]:
+        pick = torch.randperm(contexts.shape[0])[:count].to(contexts.device)
+        contexts, acted = contexts[pick], acted[pick]
+    return contexts, acted
 
 
 class SOLDAgent(nn.Module):
@@ -57,12 +90,23 @@ class SOLDAgent(nn.Module):
         if learn.autoencoder == "cnn":
             self.autoencoder: nn.Module = CNNAutoencoder(preset.savi.image_size)
             slot_dim = CNNAutoencoder.slot_dim
+        elif learn.autoencoder == "state":
+            self.autoencoder = NoAutoencoder()
+            slot_dim = STATE_FEATURES
         else:
             self.autoencoder = SAVi(preset.savi)
             slot_dim = preset.savi.slot_dim
         dyn, sat = model_sizes(preset)
         self.dynamics = OCVPSeq(
-            slot_dim, action_dim, dyn.dim, dyn.heads, dyn.layers, dyn.ffn, dyn.max_length, dyn.dropout
+            slot_dim,
+            action_dim,
+            dyn.dim,
+            dyn.heads,
+            dyn.layers,
+            dyn.ffn,
+            dyn.max_length,
+            dyn.dropout,
+            zero_init_output=dyn.zero_init_output,
         )
         sat_args = {
             "slot_dim": slot_dim,
@@ -95,15 +139,25 @@ class SOLDAgent(nn.Module):
             "actor": learn.clip_actor,
             "critic": learn.clip_critic,
         }
-        self.optimizers = {g: torch.optim.Adam(getattr(self, g).parameters(), lr=rates[g]) for g in GROUPS}
-        self.steps = dict.fromkeys(GROUPS, 0)  # gradient steps per optimiser (warm-up counters)
+        # state slots have no autoencoder parameters, hence no autoencoder optimiser
+        self.groups = tuple(g for g in GROUPS if any(True for _ in getattr(self, g).parameters()))
+        self.optimizers = {g: torch.optim.Adam(getattr(self, g).parameters(), lr=rates[g]) for g in self.groups}
+        self.steps = dict.fromkeys(self.groups, 0)  # gradient steps per optimiser (warm-up counters)
+        self.state_slots: StateSlots | None = None  # set by attach_env for the state agent
         self.updates = 0
         self.register_buffer("weights", discount_weights(learn.horizon, learn.gamma).to(device), persistent=False)
 
     # ---------------------------------------------------------------- one update
 
-    def _step(self, group: str, loss: torch.Tensor) -> float:
-        """Backward, clip, warm-up LR, Adam step for one parameter group -> grad norm after clipping."""
+    @property
+    def uses_slot_cache(self) -> bool:
+        """Whether updates read the slots stored while acting (slot cache R2, state slots R5)."""
+        learn = self.preset.learn
+        return learn.cached_slots or learn.autoencoder == "state"
+
+    def _step(self, group: str, loss: torch.Tensor, metrics: dict[str, float], name: str) -> None:
+        """Backward, clip, warm-up LR, Adam step for one parameter group; logs the gradient norm before
+        (``gradients/<name>_pre_clip``) and after clipping (``gradients/<name>``)."""
         optimizer = self.optimizers[group]
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -115,98 +169,156 @@ class SOLDAgent(nn.Module):
             param_group["lr"] = self.base_lr[group] * scale
         optimizer.step()
         self.steps[group] += 1
-        return min(norm, self.clips[group])
+        metrics[f"gradients/{name}_pre_clip"] = norm
+        metrics[f"gradients/{name}"] = min(norm, self.clips[group])
 
-    def train_step(self, window: Window) -> dict[str, float]:
-        """One SOLD update on a replay window (obs (B, T, H, W, 3) uint8 etc., T = context + horizon)."""
+    def _slots(self, window: Window, images: torch.Tensor | None, metrics: dict[str, float]) -> torch.Tensor:
+        """Step 1 of agent.md §7: the window's slots (B, T, N, D), detached; the autoencoder is fine-tuned
+        here when the preset says so, and no other loss reaches it."""
         learn = self.preset.learn
-        c, h = learn.context, learn.horizon
-        images = to_float_images(torch.as_tensor(window.obs, device=self.device))  # (B, T, 3, H, W)
-        actions = torch.as_tensor(window.action, device=self.device)
-        rewards = torch.as_tensor(window.reward, device=self.device)
-        is_first = torch.as_tensor(window.is_first, device=self.device)
-        if images.shape[1] != c + h:
-            raise ValueError(f"windows of {c + h} steps expected, got {images.shape[1]}")
-        metrics: dict[str, float] = {}
-        self.train()
-
-        # 1. autoencoder pass and fine-tuning; no other loss reaches it
+        if self.uses_slot_cache:
+            if window.slots is None:
+                raise ValueError("this agent reads slots from the replay buffer, but the window has none")
+            return torch.as_tensor(window.slots, device=self.device)
         if learn.finetune_autoencoder:
             out = self.autoencoder(images)
-            metrics["gradients/autoencoder"] = self._step("autoencoder", out.loss)
+            self._step("autoencoder", out.loss, metrics, "autoencoder")
         else:
             with torch.no_grad():
                 out = self.autoencoder(images)
         metrics["train/reconstruction_loss"] = out.loss.item()
-        slots = out.slots.detach()
+        return out.slots.detach()
 
-        # 2. dynamics: slot loss + image loss through the decoder without decoder weight gradients (A9)
+    def _train_dynamics(
+        self, slots: torch.Tensor, actions: torch.Tensor, images: torch.Tensor | None, metrics: dict[str, float]
+    ) -> None:
+        """Step 2: open-loop prediction of the horizon from the context; slot loss, plus (with images) the
+        image loss through the decoder without decoder weight gradients (A9). Logs the error per step."""
+        c, h = self.preset.learn.context, self.preset.learn.horizon
         predicted = self.dynamics.rollout(slots, actions[:, 1:], steps=h, num_context=c)
-        slot_loss = F.mse_loss(predicted, slots[:, c:])
-        bn_mode = self.autoencoder.training
-        self.autoencoder.eval()  # BatchNorm statistics (CNN autoencoder) are not updated by predictions
-        with frozen(self.autoencoder):
-            decoded = self.autoencoder.decode(predicted).reconstruction
-        self.autoencoder.train(bn_mode)
-        image_loss = F.mse_loss(decoded, images[:, c:])
-        metrics["gradients/dynamics"] = self._step("dynamics", slot_loss + image_loss)
-        metrics.update(
-            {
-                "train/slot_loss": slot_loss.item(),
-                "train/image_loss": image_loss.item(),
-                "train/dynamics_loss": slot_loss.item() + image_loss.item(),
-            }
-        )
+        error = (predicted - slots[:, c:]) ** 2  # (B, H, N, D)
+        slot_loss = error.mean()
+        loss = slot_loss
+        if images is not None:
+            bn_mode = self.autoencoder.training
+            self.autoencoder.eval()  # BatchNorm statistics (CNN autoencoder) are not updated by predictions
+            with frozen(self.autoencoder):
+                decoded = self.autoencoder.decode(predicted).reconstruction
+            self.autoencoder.train(bn_mode)
+            image_loss = F.mse_loss(decoded, images[:, c:])
+            loss = slot_loss + image_loss
+            metrics["train/image_loss"] = image_loss.item()
+        self._step("dynamics", loss, metrics, "dynamics")
+        metrics.update({"train/slot_loss": slot_loss.item(), "train/dynamics_loss": loss.item()})
+        for k, value in enumerate(error.detach().mean(dim=(0, 2, 3)).tolist()):
+            metrics[f"dynamics/open_loop_mse_{k + 1:02d}"] = value
 
-        # 3. reward model on real slots, every non-first step
+    def _train_reward(
+        self, slots: torch.Tensor, rewards: torch.Tensor, is_first: torch.Tensor, metrics: dict[str, float]
+    ) -> None:
+        """Step 3: the reward model on real slots, every non-first step."""
         dist = self.reward(slots)
         keep = (~is_first).float()
         reward_loss = -(dist.log_prob(rewards) * keep).sum() / keep.sum().clamp_min(1.0)
-        metrics["gradients/reward_predictor"] = self._step("reward", reward_loss)
+        self._step("reward", reward_loss, metrics, "reward_predictor")
         mse = (((dist.mean.squeeze(-1) - rewards) ** 2) * keep).sum() / keep.sum().clamp_min(1.0)
         metrics.update({"train/reward_loss": reward_loss.item(), "train/reward_mse_loss": mse.item()})
 
-        # 4. EMA target critic, before imagination
-        self.critic_target.update(self.critic)
-
-        # 5. imagination with the world model and the value models frozen (dynamics in eval mode)
+    def _train_behavior(self, slots: torch.Tensor, actions: torch.Tensor, metrics: dict[str, float]) -> None:
+        """Steps 5-7: imagination from the chosen starts (R3) with the world model and value models frozen,
+        λ-returns, the actor loss, then the critic on the detached imagined states C−1 .. C+H−2."""
+        learn = self.preset.learn
+        c, h = learn.context, learn.horizon
+        context, context_actions = imagination_starts(slots, actions, c, learn.imagine_from, learn.imagine_starts)
         self.dynamics.eval()
         with frozen(self.dynamics, self.reward, self.critic):
-            rollout = imagine(self.dynamics, self.actor, slots[:, :c], actions[:, 1:c], h)
-            rewards_hat = self.reward(rollout.slots, start=c).mean.squeeze(-1)  # (B, H): frames C..C+H−1
+            rollout = imagine(
+                self.dynamics, self.actor, context, context_actions, h, learn.actor_window, learn.clamp_actions
+            )
+            rewards_hat = self.reward(rollout.slots, start=c).mean.squeeze(-1)  # (B', H): frames C..C+H−1
             values_hat = self.critic(rollout.slots, start=c).mean.squeeze(-1)
         self.dynamics.train()
-        returns = lambda_returns(rewards_hat, values_hat, learn.gamma, learn.lam)  # (B, H)
+        returns = lambda_returns(rewards_hat, values_hat, learn.gamma, learn.lam)  # (B', H)
         imagined = rollout.slots.detach()
         with torch.no_grad():
             target_values = self.critic_target.model(imagined[:, :-1], start=c - 1).mean.squeeze(-1)
         self.normalizer.update(returns[:, :-1])
 
-        # 6. actor
         loss, actor_metrics = actor_loss(
             returns, target_values, rollout.entropies, self.weights, self.normalizer.scale, learn.entropy
         )
-        metrics["gradients/actor"] = self._step("actor", loss)
+        self._step("actor", loss, metrics, "actor")
         metrics.update(actor_metrics)
 
-        # 7. critic on the detached imagined states C−1 .. C+H−2
         values = self.critic(imagined[:, :-1], start=c - 1)
         loss, critic_metrics = critic_loss(
             values, returns.detach(), target_values, self.weights, learn.critic_regularizer
         )
-        metrics["gradients/critic"] = self._step("critic", loss)
+        self._step("critic", loss, metrics, "critic")
         metrics.update(critic_metrics)
+        taken = rollout.actions.detach()
+        metrics.update(
+            {
+                "imagine/reward": rewards_hat.detach().mean().item(),
+                "imagine/return": (self.weights * rewards_hat.detach()).sum(-1).mean().item(),
+                "imagine/lambda_return": returns.detach().mean().item(),
+                "imagine/value": target_values.mean().item(),
+                "imagine/return_scale": self.normalizer.scale,
+                "imagine/starts": float(context.shape[0]),
+                "actor/entropy": rollout.entropies.detach().mean().item(),
+                "actor/action_mean": taken.mean().item(),
+                "actor/action_std": taken.std().item(),
+                "actor/action_abs_max": taken.abs().max().item(),
+            }
+        )
+
+    def train_step(self, window: Window) -> dict[str, float]:
+        """One SOLD update on a replay window (obs (B, T, H, W, 3) uint8 etc., T = context + horizon): the
+        steps of agent.md §7 in order. With the slot cache (R2) or state slots (R5) the window's stored
+        slots (B, T, N, D) replace the autoencoder pass and the dynamics loss is the slot loss alone."""
+        learn = self.preset.learn
+        c, h = learn.context, learn.horizon
+        actions = torch.as_tensor(window.action, device=self.device)
+        rewards = torch.as_tensor(window.reward, device=self.device)
+        is_first = torch.as_tensor(window.is_first, device=self.device)
+        if actions.shape[1] != c + h:
+            raise ValueError(f"windows of {c + h} steps expected, got {actions.shape[1]}")
+        images = None
+        if not self.uses_slot_cache:
+            images = to_float_images(torch.as_tensor(window.obs, device=self.device))  # (B, T, 3, H, W)
+        metrics: dict[str, float] = {}
+        self.train()
+        slots = self._slots(window, images, metrics)
+        self._train_dynamics(slots, actions, images, metrics)
+        self._train_reward(slots, rewards, is_first, metrics)
+        self.critic_target.update(self.critic)  # 4. EMA target critic, before imagination
+        if self.updates >= learn.behavior_after:  # R4: behaviour learning once the world model is sane
+            self._train_behavior(slots, actions, metrics)
         self.updates += 1
         return metrics
 
     # ---------------------------------------------------------------- acting
 
+    def attach_env(self, env: Any) -> None:
+        """The state agent (R5) reads the env's scene layout; any other agent needs nothing of the env."""
+        if self.preset.learn.autoencoder == "state":
+            self.state_slots = StateSlots(*envs.scene_layout(env))
+
     @torch.no_grad()
-    def observe(self, state: EpisodeState, obs: np.ndarray, is_first: bool) -> EpisodeState:
-        """Encode one new frame (uint8 HWC) into the episode's slot history (agent.md §10)."""
+    def observe(
+        self, state: EpisodeState, obs: np.ndarray, is_first: bool, info: dict[str, Any] | None = None
+    ) -> EpisodeState:
+        """Encode one new frame (uint8 HWC; for state slots the step's info) into the episode's slot history
+        (agent.md §10)."""
         self.eval()
         if is_first:
             state = EpisodeState()
+        if self.preset.learn.autoencoder == "state":
+            if self.state_slots is None or info is None:
+                raise ValueError("state slots need attach_env(env) first and each step's info")
+            slots, state.positions = self.state_slots(envs.scene_entities(info), state.positions)
+            state.history.append(torch.as_tensor(slots, device=self.device)[None])
+            return state
         image = to_float_images(torch.as_tensor(np.ascontiguousarray(obs), device=self.device))[None, None]
         prior = state.history[-1] if state.history else None
         slots, _ = self.autoencoder.encode(image, prior_slots=prior)
@@ -217,16 +329,20 @@ class SOLDAgent(nn.Module):
     def act(self, state: EpisodeState, mode: str) -> np.ndarray:
         """The action for the latest frame: 'train' samples, 'eval' takes the mean; in [−1, 1]."""
         self.eval()
-        history = torch.stack(state.history, dim=1)  # (1, t, N, D)
+        window = self.preset.learn.actor_window
+        history = torch.stack(state.history[-window:] if window > 0 else state.history, dim=1)  # (1, t, N, D)
         return self.actor.act(history, mode)[0].cpu().numpy().astype(np.float32)
 
     # ---------------------------------------------------------------- visualisations
 
     @torch.no_grad()
     def report(self, window: Window) -> dict[str, np.ndarray]:
-        """PNG-ready images (agent.md §11.6) for the first sequence of a replay window."""
+        """PNG-ready images (agent.md §11.6) for the first sequence of a replay window; none for state slots,
+        which have no decoder to draw with."""
         from sold_agent.logging.report import attention_rows, image_rows, overlay, slot_attention_weights
 
+        if self.preset.learn.autoencoder == "state":
+            return {}
         self.eval()
         learn = self.preset.learn
         c, h = learn.context, learn.horizon
@@ -262,7 +378,9 @@ class SOLDAgent(nn.Module):
         result["reward_predictor_attention"] = image_rows(
             attention_rows(d.reconstruction[0], d.rgbs[0], d.masks[0], w), "reward model: attention rollout"
         )
-        rollout = imagine(self.dynamics, self.actor, out.slots[:, :c], actions[:, 1:c], h)
+        rollout = imagine(
+            self.dynamics, self.actor, out.slots[:, :c], actions[:, 1:c], h, learn.actor_window, learn.clamp_actions
+        )
         q = self.autoencoder.decode(rollout.slots)
         _, weights = self.actor.sat(rollout.slots, need_weights=True)
         w = slot_attention_weights(weights, rollout.slots.shape[1], n, extra)[0]

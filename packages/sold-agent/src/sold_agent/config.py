@@ -100,6 +100,26 @@ class PretrainConfig:
     image_every: int = 2_000
     checkpoint_every: int = 2_000
     val_episodes: int = 256  # validation episodes scored at each evaluation (first seq_len frames)
+    # S1 (ours, CPU preset): a window-length curriculum, (from step, frames, batch) in increasing order of
+    # step; `seq_len` must equal the last frames. Empty: batch_size × seq_len throughout (paper)
+    curriculum: tuple[tuple[int, int, int], ...] = ()
+    # S2: validation sequences are this long (the agent's training window, 18) and FG-ARI is reported per
+    # frame index (val/fg_ari_frame_01 ..); 0 = seq_len frames
+    val_seq_len: int = 0
+
+    def window_at(self, step: int) -> tuple[int, int]:
+        """(frames, batch) of gradient step ``step`` (0-based)."""
+        if not self.curriculum:
+            return self.seq_len, self.batch_size
+        chosen = self.curriculum[0]
+        for stage in self.curriculum:
+            if step >= stage[0]:
+                chosen = stage
+        return int(chosen[1]), int(chosen[2])
+
+    @property
+    def eval_seq_len(self) -> int:
+        return self.val_seq_len or self.seq_len
 
     def __post_init__(self) -> None:
         for name in ("batch_size", "seq_len", "schedule_steps", "log_every", "eval_every", "image_every"):
@@ -111,6 +131,19 @@ class PretrainConfig:
             raise ValueError("warmup_steps must lie in [0, schedule_steps)")
         if self.lr <= 0 or self.grad_clip <= 0:
             raise ValueError("lr and grad_clip must be positive")
+        if self.curriculum:
+            starts = [int(stage[0]) for stage in self.curriculum]
+            if (
+                any(len(stage) != 3 for stage in self.curriculum)
+                or starts != sorted(set(starts))
+                or any(int(f) < 1 or int(b) < 1 for _, f, b in self.curriculum)
+            ):
+                raise ValueError(f"curriculum needs increasing start steps and lengths >= 1, got {self.curriculum}")
+            if int(self.curriculum[-1][1]) != self.seq_len:
+                last = self.curriculum[-1][1]
+                raise ValueError(f"the curriculum ends at {last} frames but seq_len is {self.seq_len}")
+        if self.val_seq_len < 0:
+            raise ValueError("val_seq_len must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -123,6 +156,9 @@ class DynamicsConfig:
     ffn: int = 512
     max_length: int = 18  # max context + horizon
     dropout: float = 0.1
+    # R1 (ours, CPU presets): the residual output layer starts at zero, so the untrained model predicts
+    # "the last slots again" instead of amplifying its own error ~1.7x per imagined step
+    zero_init_output: bool = False
 
 
 @dataclass(frozen=True)
@@ -141,7 +177,7 @@ class SATConfig:
 class LearnConfig:
     """One SOLD update (agent.md §7, §8): batch, imagination, losses, optimisers."""
 
-    autoencoder: Literal["savi", "cnn"] = "savi"
+    autoencoder: Literal["savi", "cnn", "state"] = "savi"
     batch_size: int = 8
     context: int = 3
     horizon: int = 15
@@ -162,6 +198,24 @@ class LearnConfig:
     clip_reward: float = 10.0
     clip_actor: float = 10.0
     clip_critic: float = 10.0
+    # R2 (ours, CPU presets): the slot cache. SAVi stays frozen after pre-training and every step's slots,
+    # computed while acting (propagated from the episode start), are stored in the replay buffer; an update
+    # reads them and never runs the SAVi encoder or decoder (the dynamics loss is then the slot loss alone).
+    cached_slots: bool = False
+    # R3 (ours, CPU presets): 'context' imagines from the end of each window's context (B starts, paper);
+    # 'all' from every replayed state that has `context` frames before it (B·(T − C + 1) starts)
+    imagine_from: Literal["context", "all"] = "context"
+    # ... of which this many, drawn at random each update (0: all of them)
+    imagine_starts: int = 0
+    # R6 (ours, CPU presets): the actor sees at most the last this many frames, in imagination and when
+    # acting (0: the whole history, paper). With the dynamics' max_length it bounds the cost of each
+    # imagined step, which otherwise grows with the history
+    actor_window: int = 0
+    # R10 (ours, CPU presets): imagined actions are clipped to [−1, 1] before the dynamics see them, as the
+    # env clips them; unclipped samples reach ±3 and let the actor exploit the model where it has no data
+    clamp_actions: bool = False
+    # R4 (ours, CPU presets): actor and critic wait this many updates, until the world model is sane
+    behavior_after: int = 0
 
     @property
     def seq_len(self) -> int:
@@ -170,6 +224,10 @@ class LearnConfig:
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.context < 1 or self.horizon < 2:
             raise ValueError("need batch_size >= 1, context >= 1 and horizon >= 2")
+        if self.behavior_after < 0 or self.imagine_starts < 0 or self.actor_window < 0:
+            raise ValueError("behavior_after, imagine_starts and actor_window must be >= 0")
+        if self.autoencoder == "cnn" and self.cached_slots:
+            raise ValueError("the slot cache needs a frozen SAVi; the CNN autoencoder is trained online")
 
 
 @dataclass(frozen=True)
@@ -183,6 +241,11 @@ class LoopConfig:
     eval_episodes: int = 5
     replay_capacity: int = 1_250_000
     log_every: int = 25
+    # R4 (ours, CPU presets): this many extra updates at the first training point, right after the seed
+    # steps; with learn.behavior_after ≥ this they train only the world model, so that the actor starts on
+    # dynamics that know what an action does (0: none, paper)
+    world_model_updates: int = 0
+    pretrain_episodes: int = 400  # random episodes for SAVi pre-training when train gets no --savi
     report: bool = True  # PNGs on the first update after each evaluation
     video: bool = True  # eval episode videos
 
@@ -200,11 +263,16 @@ class Preset:
 
 def preset(name: str, autoencoder: str = "savi") -> Preset:
     """The named preset: 'paper' (default), 'small' (CPU) or 'debug' (tests); ``autoencoder='cnn'`` selects
-    the w/o-OCE ablation's autoencoder (A8)."""
-    if autoencoder not in ("savi", "cnn"):
-        raise ValueError(f"autoencoder must be 'savi' or 'cnn', got {autoencoder!r}")
+    the w/o-OCE ablation's autoencoder (A8), ``'state'`` the privileged state slots (R5). Neither has a
+    SAVi, so neither uses the slot cache."""
+    if autoencoder not in ("savi", "cnn", "state"):
+        raise ValueError(f"autoencoder must be 'savi', 'cnn' or 'state', got {autoencoder!r}")
     chosen = _named_preset(name)
-    return dataclasses.replace(chosen, learn=dataclasses.replace(chosen.learn, autoencoder=autoencoder))
+    cached = chosen.learn.cached_slots and autoencoder == "savi"
+    learn = dataclasses.replace(chosen.learn, autoencoder=autoencoder, cached_slots=cached)
+    if autoencoder != "savi":  # the CNN autoencoder is always trained online; state slots have nothing to train
+        learn = dataclasses.replace(learn, finetune_autoencoder=autoencoder == "cnn")
+    return dataclasses.replace(chosen, learn=learn)
 
 
 def _named_preset(name: str) -> Preset:
@@ -224,20 +292,44 @@ def _named_preset(name: str) -> Preset:
                 decoder_kernel=5,
                 decoder_broadcast=8,
             ),
+            # S1: 2-frame windows until the slots have separated, then 4, then 8, so that the predictor
+            # learns to carry objects through time; scored on 18-frame sequences (S2)
             PretrainConfig(
                 batch_size=16,
-                seq_len=2,
+                seq_len=8,
                 lr=4e-4,
                 warmup_steps=250,
-                schedule_steps=6_000,
+                schedule_steps=2_600,
                 log_every=50,
-                eval_every=500,
-                image_every=500,
-                checkpoint_every=500,
-                val_episodes=64,
+                eval_every=400,
+                image_every=400,
+                checkpoint_every=200,
+                val_episodes=48,
+                # 32 frames per step throughout: 16 × 2, then 8 × 4, then 4 × 8
+                curriculum=((0, 2, 16), (1_000, 4, 8), (1_600, 8, 4)),
+                val_seq_len=18,
             ),
-            DynamicsConfig(dim=128, heads=4, layers=2, ffn=256),
-            SATConfig(dim=128, heads=4, layers=2, ffn=256, head_hidden=256),
+            # R7: token width 64 (paper 256) and a 4-frame dynamics window (paper 18), so that an update on
+            # cached slots takes about half a second on 2 cores (benchmarks/update_step.py)
+            DynamicsConfig(dim=64, heads=4, layers=2, ffn=128, max_length=4, zero_init_output=True),
+            SATConfig(dim=64, heads=4, layers=2, ffn=128, head_hidden=128),
+            LearnConfig(
+                warmup_steps=100,  # R8: warm-up and learning rates scaled to a budget of ~5,000 updates
+                lr_dynamics=3e-4,
+                lr_reward=1e-3,
+                lr_actor=1e-4,
+                lr_critic=3e-4,
+                finetune_autoencoder=False,
+                cached_slots=True,
+                imagine_from="all",
+                imagine_starts=16,
+                actor_window=4,
+                behavior_after=1_000,
+                clamp_actions=True,
+            ),
+            # R9: one update every 4 agent steps (paper: 2 every 25), the most the update time allows while
+            # acting still gets a third of the wall time
+            LoopConfig(seed_steps=500, train_every=4, updates=1, world_model_updates=1_000),
         )
     if name == "debug":
         return Preset(
@@ -260,7 +352,7 @@ def _named_preset(name: str) -> Preset:
                 seq_len=3,
                 lr=1e-3,
                 warmup_steps=10,
-                schedule_steps=1_000,
+                schedule_steps=300,
                 log_every=5,
                 eval_every=10,
                 image_every=10,
@@ -270,7 +362,15 @@ def _named_preset(name: str) -> Preset:
             DynamicsConfig(dim=32, heads=2, layers=1, ffn=64),
             SATConfig(dim=32, heads=2, layers=1, ffn=64, registers=4, head_hidden=64),
             LearnConfig(batch_size=2, context=2, horizon=3, warmup_steps=10),
-            LoopConfig(seed_steps=50, train_every=25, updates=2, eval_every=100, eval_episodes=2, log_every=25),
+            LoopConfig(
+                seed_steps=50,
+                train_every=25,
+                updates=2,
+                eval_every=100,
+                eval_episodes=2,
+                log_every=25,
+                pretrain_episodes=16,
+            ),
         )
     raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
 

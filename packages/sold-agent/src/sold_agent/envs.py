@@ -46,3 +46,37 @@ def scene_ids() -> tuple[int, ...]:
     from sold_envs.core.segmentation import BACKGROUND, TABLE
 
     return (BACKGROUND, TABLE)
+
+
+def has_scene_state(env: gymnasium.Env) -> bool:
+    """Whether the env is one of the eight SOLD tasks, whose info names every scene entity (state slots)."""
+    from sold_envs.core.env import ManipulationEnv
+
+    return isinstance(env.unwrapped, ManipulationEnv)
+
+
+def scene_layout(env: gymnasium.Env) -> tuple[int, bool]:
+    """(most objects an episode can hold, whether the task has a goal apart from its target): Push and Pick
+    have one; Reach's goal is the target sphere itself."""
+    from sold_envs.core.scene import MAX_OBJECTS
+    from sold_envs.tasks.reach import ReachEnv
+
+    if not has_scene_state(env):
+        raise ValueError(
+            f"{env.spec.id if env.spec else env}: state slots need one of the eight SOLD tasks "
+            "(their info names every scene entity); dm_control and Meta-World ids have no such info"
+        )
+    return MAX_OBJECTS, not isinstance(env.unwrapped, ReachEnv)
+
+
+def scene_entities(info: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The entities of a SOLD task's info (envs.md §6.2): gripper position and opening, the active objects'
+    positions and colours (padding rows dropped), the goal."""
+    n = int(info["num_objects"])
+    return {
+        "grip": np.asarray(info["grip_pos"], np.float64),
+        "opening": float(np.sum(info["gripper_qpos"])),
+        "objects": np.asarray(info["object_pos"][:n], np.float64),
+        "rgb": np.asarray(info["object_rgb"][:n], np.float64),
+        "goal": np.asarray(info["goal_pos"], np.float64),
+    }

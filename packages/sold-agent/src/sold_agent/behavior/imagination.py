@@ -30,17 +30,30 @@ class Rollout:
     entropies: torch.Tensor  # (B, H)
 
 
-def imagine(dynamics: nn.Module, actor: nn.Module, slots: torch.Tensor, actions: torch.Tensor, horizon: int) -> Rollout:
+def imagine(
+    dynamics: nn.Module,
+    actor: nn.Module,
+    slots: torch.Tensor,
+    actions: torch.Tensor,
+    horizon: int,
+    actor_window: int = 0,
+    clamp_actions: bool = False,
+) -> Rollout:
     """slots (B, C, N, D) real context (detached), actions (B, C − 1, A) applied at frames 0..C−2.
 
-    Step k: the actor sees the (detached) history and samples a_k with rsample at frame C − 1 + k; the
-    dynamics predict frame C + k from the whole window. Gradients flow a_k → dynamics → later frames.
+    Step k: the actor sees the (detached) history, its last ``actor_window`` frames if that is > 0 (R6),
+    and samples a_k with rsample at frame C − 1 + k; the dynamics predict frame C + k from their window
+    (the last max_length frames). Gradients flow a_k → dynamics → later frames. With ``clamp_actions``
+    (R10) the dynamics get the action clipped to [−1, 1], as the env clips it; entropies are unchanged.
     """
     z, acted = slots, actions
     taken, entropies = [], []
     for _ in range(horizon):
-        dist = actor(z.detach(), start=z.shape[1] - 1)  # batch shape (B, 1)
+        seen = z.detach() if actor_window <= 0 else z.detach()[:, -actor_window:]
+        dist = actor(seen, start=seen.shape[1] - 1)  # batch shape (B, 1)
         action = dist.rsample()  # (B, 1, A), unclamped (reference)
+        if clamp_actions:
+            action = action.clamp(-1.0, 1.0)
         entropies.append(dist.entropy()[:, 0])
         taken.append(action[:, 0])
         acted = torch.cat([acted, action], dim=1)

@@ -25,19 +25,27 @@ class Window:
     reward: np.ndarray
     is_first: np.ndarray
     is_last: np.ndarray
+    slots: np.ndarray | None = None  # float32 (B, T, N, D): the slots seen while acting (slot cache, R2)
 
 
 class ReplayBuffer:
     FIELDS = ("obs", "action", "reward", "is_first", "is_last")
 
     def __init__(
-        self, capacity: int, obs_shape: tuple[int, ...], action_dim: int, directory: Path | None = None
+        self,
+        capacity: int,
+        obs_shape: tuple[int, ...],
+        action_dim: int,
+        directory: Path | None = None,
+        slot_shape: tuple[int, int] | None = None,
     ) -> None:
         """With ``directory`` the observations live in a disk-backed memmap (``obs.npy``) instead of RAM:
-        12,288 B per 64×64 step, 15.4 GB at the paper's capacity. Checkpoints still copy the occupied steps."""
+        12,288 B per 64×64 step, 15.4 GB at the paper's capacity. Checkpoints still copy the occupied steps.
+        With ``slot_shape`` (N, D) every step also stores its slots (the slot cache, R2)."""
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
         self.capacity = capacity
+        self.fields = self.FIELDS + (("slots",) if slot_shape is not None else ())
         if directory is not None:
             Path(directory).mkdir(parents=True, exist_ok=True)
             obs = np.lib.format.open_memmap(
@@ -52,18 +60,33 @@ class ReplayBuffer:
             "is_first": np.zeros(capacity, bool),
             "is_last": np.zeros(capacity, bool),
         }
+        if slot_shape is not None:
+            self.arrays["slots"] = np.zeros((capacity, *slot_shape), np.float32)
         self.episodes: deque[tuple[int, int]] = deque()  # (start index in the ring, length), oldest first
         self.next = 0  # where the next episode starts
         self.size = 0  # steps held by complete episodes
         self.pending: list[dict[str, np.ndarray]] = []
 
-    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, is_first: bool, is_last: bool) -> None:
-        """One step (agent.md §1): at is_first the action and reward are the unused zeros of the reset step."""
+    def add(
+        self,
+        obs: np.ndarray,
+        action: np.ndarray,
+        reward: float,
+        is_first: bool,
+        is_last: bool,
+        slots: np.ndarray | None = None,
+    ) -> None:
+        """One step (agent.md §1): at is_first the action and reward are the unused zeros of the reset step.
+        ``slots`` (N, D) is required exactly when the buffer stores slots."""
+        if (slots is None) == ("slots" in self.arrays):
+            raise ValueError("slots must be given exactly when the buffer was made with slot_shape")
         if is_first and self.pending:
             raise ValueError("a new episode started before the previous one ended (is_last was never set)")
         if not is_first and not self.pending:
             raise ValueError("the first step of an episode must have is_first=True")
         step = {"obs": obs, "action": action, "reward": reward, "is_first": is_first, "is_last": is_last}
+        if slots is not None:
+            step["slots"] = slots
         self.pending.append(step)
         if is_last:
             self._store(self.pending)
@@ -77,7 +100,7 @@ class ReplayBuffer:
             _, evicted = self.episodes.popleft()
             self.size -= evicted
         index = (self.next + np.arange(length)) % self.capacity
-        for name in self.FIELDS:
+        for name in self.fields:
             self.arrays[name][index] = np.stack([np.asarray(s[name]) for s in steps])
         self.episodes.append((self.next, length))
         self.next = (self.next + length) % self.capacity
@@ -101,7 +124,7 @@ class ReplayBuffer:
             offset = int(torch.randint(n - length + 1, (1,), generator=generator))
             rows.append((start + offset + np.arange(length)) % self.capacity)
         index = np.stack(rows)  # (B, T)
-        return Window(**{name: self.arrays[name][index] for name in self.FIELDS})
+        return Window(**{name: self.arrays[name][index] for name in self.fields})
 
     def state_dict(self) -> dict:
         """Everything needed to restore the buffer exactly (the pending episode included), as tensors and
@@ -110,7 +133,7 @@ class ReplayBuffer:
         for start, n in self.episodes:
             used[(start + np.arange(n)) % self.capacity] = True
         pending = (
-            {name: torch.from_numpy(np.stack([np.asarray(s[name]) for s in self.pending])) for name in self.FIELDS}
+            {name: torch.from_numpy(np.stack([np.asarray(s[name]) for s in self.pending])) for name in self.fields}
             if self.pending
             else {}
         )
@@ -125,17 +148,35 @@ class ReplayBuffer:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        if state["capacity"] != self.capacity:
-            raise ValueError(f"a buffer of capacity {state['capacity']} cannot load into one of {self.capacity}")
+        """Restore a buffer saved by ``state_dict``. Another capacity is fine (a resumed run given more
+        --steps) as long as the held steps fit: the stored episodes are then laid out again from index 0,
+        oldest first, so sampling sees the same episodes in the same order."""
+        if set(state["arrays"]) != set(self.arrays):
+            raise ValueError(f"a buffer with fields {sorted(state['arrays'])} cannot load into {sorted(self.arrays)}")
+        if int(state["size"]) > self.capacity:
+            raise ValueError(
+                f"a buffer holding {state['size']} steps (capacity {state['capacity']}) cannot load into "
+                f"one of capacity {self.capacity}"
+            )
         used = state["used"].numpy()
-        for name, array in self.arrays.items():
+        episodes = [(int(s), int(n)) for s, n in state["episodes"]]
+        for array in self.arrays.values():
             array[:] = 0
-            array[used] = state["arrays"][name].numpy()
-        self.episodes = deque((int(s), int(n)) for s, n in state["episodes"])
-        self.next, self.size = int(state["next"]), int(state["size"])
+        if state["capacity"] == self.capacity:
+            for name, array in self.arrays.items():
+                array[used] = state["arrays"][name].numpy()
+            self.episodes = deque(episodes)
+            self.next, self.size = int(state["next"]), int(state["size"])
+        else:
+            # position of each ring index among the saved (used) steps, which are stored in index order
+            position = np.cumsum(used) - 1
+            self.episodes, self.next, self.size = deque(), 0, 0
+            for start, n in episodes:
+                rows = position[(start + np.arange(n)) % state["capacity"]]
+                self._store([{name: state["arrays"][name][i].numpy() for name in self.fields} for i in rows])
         pending = state["pending"]
         count = len(pending["obs"]) if pending else 0
-        self.pending = [{name: pending[name][i].numpy() for name in self.FIELDS} for i in range(count)]
+        self.pending = [{name: pending[name][i].numpy() for name in self.fields} for i in range(count)]
         for step in self.pending:
             for name in ("reward", "is_first", "is_last"):
                 step[name] = step[name].item()

@@ -55,6 +55,7 @@ def evaluate(run: EvaluateRun) -> dict[str, Any]:
     device = resolve_device(run.device)
     agent, config = load_agent(run.checkpoint, device)
     env = envs.make_env(config["env"])
+    agent.attach_env(env)
     try:
         result = evaluate_policy(agent, env, run.episodes, run.seed, run.video)
         repeat = int(env.unwrapped.action_repeat)

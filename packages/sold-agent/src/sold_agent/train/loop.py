@@ -56,12 +56,14 @@ class TrainRun:
     """run directory (default runs/<sold|sold-wo-oce>/<env>/seed<k>)"""
     savi: Path | None = None
     """a pre-trained SAVi checkpoint (sold-agent pretrain); its model sizes must match the preset"""
-    autoencoder: Literal["savi", "cnn"] = "savi"
-    """'cnn': the w/o-OCE ablation's autoencoder (A8), trained online from scratch"""
+    autoencoder: Literal["savi", "cnn", "state"] = "savi"
+    """'cnn': the w/o-OCE ablation's autoencoder (A8), trained online from scratch; 'state': one slot per
+    scene entity from the env's info (R5, the privileged sold-state agent; the eight SOLD tasks only)"""
     resume: bool = False
     overwrite: bool = False
     """delete a non-empty run directory first"""
-    pretrain_episodes: int = 400
+    pretrain_episodes: int | None = None
+    """random episodes collected for SAVi pre-training when no --savi is given (default: the preset's)"""
     pretrain_steps: int | None = None
     """SAVi pre-training steps when no --savi is given (default: the preset's schedule length)"""
     replay_on_disk: bool = False
@@ -71,8 +73,9 @@ class TrainRun:
 
 
 def method_name(run: TrainRun) -> str:
-    """The method in the results: SOLD, or the w/o-OCE ablation with the CNN autoencoder (B3)."""
-    return "sold" if run.autoencoder == "savi" else "sold-wo-oce"
+    """The method in the results: SOLD, the w/o-OCE ablation with the CNN autoencoder (B3), or SOLD on
+    privileged state slots (R5)."""
+    return {"savi": "sold", "cnn": "sold-wo-oce", "state": "sold-state"}[run.autoencoder]
 
 
 def _run_dir(run: TrainRun) -> Path:
@@ -110,16 +113,21 @@ def _load_autoencoder(agent: SOLDAgent, path: Path) -> None:
         raise CheckpointError(f"{path}: the SAVi does not fit the {agent.preset.name} preset ({error})") from error
 
 
+def _pretrain_episodes(run: TrainRun) -> int:
+    return run.pretrain_episodes or preset(run.preset).loop.pretrain_episodes
+
+
 def _pretrain_first(run: TrainRun, out: Path, device: str) -> Path:
     from sold_agent.data.collect import collect
     from sold_agent.train.pretrain import PretrainRun, pretrain
 
     data, savi_run = out / "pretrain" / "data", out / "pretrain" / "savi"
-    print(f"no --savi: collecting {run.pretrain_episodes} random episodes and pre-training SAVi in {out / 'pretrain'}")
+    episodes = _pretrain_episodes(run)
+    print(f"no --savi: collecting {episodes} random episodes and pre-training SAVi in {out / 'pretrain'}")
     env = envs.make_env(run.env)
     segmentation = envs.has_segmentation(env)
     env.close()
-    collect(run.env, run.pretrain_episodes, data, segmentation=segmentation, seed=run.seed, progress=run.progress)
+    collect(run.env, episodes, data, segmentation=segmentation, seed=run.seed, progress=run.progress)
     steps = run.pretrain_steps or preset(run.preset).pretrain.schedule_steps
     pretrain(
         PretrainRun(
@@ -158,7 +166,7 @@ def run_info(run: TrainRun, env: Any, config: dict, device: str):
         preset=run.preset,
         git_sha=git_sha(__file__),
         # the random episodes behind a SAVi pre-trained by this command (25 agent steps each)
-        pretrain_env_steps=0 if run.savi or run.autoencoder == "cnn" else run.pretrain_episodes * 25 * repeat,
+        pretrain_env_steps=0 if run.savi or run.autoencoder != "savi" else _pretrain_episodes(run) * 25 * repeat,
         host=platform.node(),
         device=cpu_description() if device == "cpu" else f"{device} ({torch.cuda.get_device_name(device)})",
         start_time=datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -171,7 +179,7 @@ def evaluate_policy(agent: SOLDAgent, env: Any, episodes: int, seed: int, video:
     has_success = True
     for episode in range(episodes):
         obs, info = env.reset(seed=seed + episode)
-        state = agent.observe(EpisodeState(), obs, True)
+        state = agent.observe(EpisodeState(), obs, True, info)
         total, success_any, done = 0.0, False, False
         if video:
             frames.append(obs)
@@ -184,7 +192,7 @@ def evaluate_policy(agent: SOLDAgent, env: Any, episodes: int, seed: int, video:
             if video:
                 frames.append(obs)
             if not done:
-                state = agent.observe(state, obs, False)
+                state = agent.observe(state, obs, False, info)
         returns.append(total)
         finals.append(bool(info.get("success", False)))
         anys.append(success_any)
@@ -239,21 +247,17 @@ def _evaluate(agent, eval_env, loop, index: int, step: int, repeat: int, out: Pa
     return values
 
 
-def train(run: TrainRun) -> dict[str, Any]:
-    from sold_envs.protocol import EpisodeRecorder, RunWriter, relative_path
+def _cached(agent: SOLDAgent, episode: EpisodeState) -> dict[str, np.ndarray]:
+    """The replay's slot-cache entry for the latest frame: the slots the policy saw (R2), (N, D) float32."""
+    if not agent.uses_slot_cache:
+        return {}
+    return {"slots": episode.history[-1][0].float().cpu().numpy()}
 
-    if run.steps < 1:
-        raise ValueError("--steps must be >= 1")
-    chosen = preset(run.preset, run.autoencoder)
-    device = resolve_device(run.device)
-    env = envs.make_env(run.env)
-    eval_env = envs.make_env(run.env)
-    out = _run_dir(run)
-    learn, loop = chosen.learn, chosen.loop
-    action_dim = int(np.prod(env.action_space.shape))
-    random.seed(run.seed)
-    torch.manual_seed(run.seed)
-    agent = SOLDAgent(chosen, action_dim, device)
+
+def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
+    """The resolved configuration of a run, as written to config.json, run.json and every checkpoint."""
+    from sold_envs.protocol import relative_path
+
     config = {
         "preset": run.preset,
         "env": run.env,
@@ -261,37 +265,219 @@ def train(run: TrainRun) -> dict[str, Any]:
         "seed": run.seed,
         **{k: to_dict(getattr(chosen, k)) for k in ("savi", "dynamics", "sat", "learn", "loop")},
     }
-    if run.autoencoder == "cnn" and run.savi is None:
+    if run.autoencoder != "savi" and run.savi is None:
         config["savi_checkpoint"] = None
     else:
         # relative to the working directory where it lies below it: no machine's absolute paths in run.json
         config["savi_checkpoint"] = relative_path(run.savi) if run.savi else "pretrain/savi/checkpoints/best.pt"
-    if not run.resume:
-        if run.savi is not None:
-            _load_autoencoder(agent, run.savi)
-        elif run.autoencoder == "savi":
-            _load_autoencoder(agent, _pretrain_first(run, out, str(device)))
-        (out / "config.json").write_text(json.dumps({**config, "hardware": hardware()}, indent=2) + "\n")
-    writer = RunWriter(out)
-    episode_len = int(env.unwrapped.max_episode_steps)
-    capacity = min(loop.replay_capacity, run.steps + run.steps // episode_len + 2)
-    replay = ReplayBuffer(
-        capacity,
-        tuple(env.observation_space.shape),
-        action_dim,
-        directory=out / "replay" if run.replay_on_disk else None,
-    )
-    rng = np.random.default_rng(run.seed)
-    generator = torch.Generator().manual_seed(run.seed)
-    low, high = env.action_space.low, env.action_space.high
-    step, next_eval, evals_done, last_eval_step = 0, 0, 0, -1
-    sums: dict[str, float] = {}
-    count, last_return, pending_report, first_reset = 0, None, False, True
-    start_env_steps, start_episode = 0, 0
-    if run.resume:
-        state = load_checkpoint(out / "checkpoints" / "latest.pt", map_location=device)
+    return config
+
+
+class OnlineLoop:
+    """The online loop of agent.md §11 as named pieces: at each episode boundary ``evaluate`` and
+    ``checkpoint`` when due, then ``reset``; every agent step ``collect``, then ``update`` when due, then
+    ``log``. Everything a resumed run needs is in ``checkpoint``."""
+
+    def __init__(self, run: TrainRun) -> None:
+        from sold_envs.protocol import EpisodeRecorder, RunWriter
+
+        if run.steps < 1:
+            raise ValueError("--steps must be >= 1")
+        if run.autoencoder == "state" and run.savi is not None:
+            raise ValueError("--savi has no use with --autoencoder state")
+        self.run = run
+        chosen = preset(run.preset, run.autoencoder)
+        self.learn, self.loop = chosen.learn, chosen.loop
+        device = resolve_device(run.device)
+        self.env = envs.make_env(run.env)
+        self.eval_env = envs.make_env(run.env)
+        self.out = out = _run_dir(run)
+        action_dim = int(np.prod(self.env.action_space.shape))
+        random.seed(run.seed)
+        torch.manual_seed(run.seed)
+        self.agent = agent = SOLDAgent(chosen, action_dim, device)
+        agent.attach_env(self.env)  # state slots: refuses envs without a scene state (DMC, Meta-World)
+        self.config = _config(run, chosen)
+        if not run.resume:
+            if run.savi is not None:
+                _load_autoencoder(agent, run.savi)
+            elif run.autoencoder == "savi":
+                _load_autoencoder(agent, _pretrain_first(run, out, str(device)))
+            (out / "config.json").write_text(json.dumps({**self.config, "hardware": hardware()}, indent=2) + "\n")
+        self.writer = RunWriter(out)
+        episode_len = int(self.env.unwrapped.max_episode_steps)
+        slot_shape = None
+        if agent.uses_slot_cache:
+            num_slots = agent.state_slots.num_slots if agent.state_slots else chosen.savi.num_slots
+            slot_shape = (num_slots, agent.dynamics.output.out_features)
+        self.replay = ReplayBuffer(
+            min(self.loop.replay_capacity, run.steps + run.steps // episode_len + 2),
+            tuple(self.env.observation_space.shape),
+            action_dim,
+            directory=out / "replay" if run.replay_on_disk else None,
+            slot_shape=slot_shape,
+        )
+        self.rng = np.random.default_rng(run.seed)
+        self.generator = torch.Generator().manual_seed(run.seed)
+        self.step, self.next_eval, self.evals_done, self.last_eval_step = 0, 0, 0, -1
+        self.sums: dict[str, list[float]] = {}  # metric -> [sum, count] since the last log line
+        self.last_return, self.pending_report, self.first_reset = None, False, True
+        start_env_steps, start_episode = 0, 0
+        if run.resume:
+            start_env_steps, start_episode = self._restore()
+        else:
+            self.writer.write_run_info(run_info(run, self.env, self.config, str(device)))
+        self.recorder = EpisodeRecorder(
+            self.env, self.writer, start_env_steps=start_env_steps, start_episode=start_episode
+        )
+        self.log_file = MetricsLog(out, tensorboard=run.tensorboard)
+        self.repeat = int(self.env.unwrapped.action_repeat)
+        self.episode, self.last_eval, self.need_reset = EpisodeState(), {}, True
+        self.bar = tqdm(
+            total=run.steps,
+            initial=self.step,
+            unit="step",
+            desc=f"train {run.env}",
+            disable=None if run.progress is None else not run.progress,
+        )
+        self.start_wall, self.start_step = time.time(), self.step
+
+    # ---------------------------------------------------------------- the loop
+
+    def train(self) -> dict[str, Any]:
+        try:
+            while True:
+                if self.need_reset:  # an episode boundary: evaluate and checkpoint here, then reset
+                    final = self.step >= self.run.steps
+                    if self.step >= self.next_eval or (final and self.last_eval_step != self.step):
+                        self.evaluate()
+                        self.checkpoint()
+                    if final:
+                        break
+                    self.reset()
+                self.collect()
+                if self._update_due():
+                    self.update()
+                if self.step % self.loop.log_every == 0:
+                    self.log()
+        finally:
+            self.bar.close()
+            self.log_file.close()
+            self.env.close()
+            self.eval_env.close()
+        self.writer.finish()
+        return self.last_eval
+
+    def reset(self) -> None:
+        """Start a training episode (the run's seed on the first one) and store its first frame."""
+        obs, info = self.recorder.reset(seed=self.run.seed if self.first_reset else None)
+        self.first_reset, self.need_reset = False, False
+        self.episode = self.agent.observe(EpisodeState(), obs, True, info)
+        zeros = np.zeros(self.replay.arrays["action"].shape[1], np.float32)
+        self.replay.add(obs, zeros, 0.0, True, False, **_cached(self.agent, self.episode))
+
+    def collect(self) -> None:
+        """One agent step: a random action during the seed steps, then the actor's sample; into the replay."""
+        if self.step < self.loop.seed_steps:
+            space = self.env.action_space
+            action = self.rng.uniform(space.low, space.high).astype(np.float32)
+        else:
+            action = self.agent.act(self.episode, "train")
+        obs, reward, terminated, truncated, info = self.recorder.step(action)
+        self.step += 1
+        self.bar.update(1)
+        self.need_reset = terminated or truncated
+        if self.agent.uses_slot_cache or not self.need_reset:  # the cache needs the last frame's slots too
+            self.episode = self.agent.observe(self.episode, obs, False, info)
+        self.replay.add(obs, action, float(reward), False, self.need_reset, **_cached(self.agent, self.episode))
+        if self.need_reset:
+            self.last_return = self.recorder.last_record.return_
+
+    def _update_due(self) -> bool:
+        return (
+            self.step >= self.loop.seed_steps
+            and self.step % self.loop.train_every == 0
+            and self.replay.can_sample(self.learn.seq_len)
+        )
+
+    def update(self) -> None:
+        """``updates`` SOLD updates on replay windows (plus, the first time, the world-model burst of R4);
+        the report PNGs on the first update after an evaluation."""
+        burst = self.loop.world_model_updates if self.agent.updates == 0 else 0
+        for _ in range(self.loop.updates + burst):
+            window = self.replay.sample(self.learn.batch_size, self.learn.seq_len, self.generator)
+            for key, value in self.agent.train_step(window).items():
+                total = self.sums.setdefault(key, [0.0, 0])
+                total[0] += value
+                total[1] += 1
+            if self.pending_report:
+                for name, image in self.agent.report(window).items():
+                    save_png(image, self.out / "images" / f"{name}_{self.step * self.repeat}.png")
+                    self.log_file.image(f"report/{name}", image, self.step)
+                self.pending_report = False
+
+    def log(self) -> None:
+        """Means of the update metrics since the last line (each over the updates that logged it)."""
+        values = {k: total / n for k, (total, n) in self.sums.items()}
+        values.update(
+            {
+                "train/buffer_size": float(self.replay.size),
+                "train/num_episodes": float(self.recorder.episodes),
+                "train/num_steps": float(self.step),
+            }
+        )
+        if self.last_return is not None:
+            values["train/episode_return"] = self.last_return
+        self.log_file.log(self.step, values, env_steps=self.step * self.repeat)
+        self.sums = {}
+        rate = (self.step - self.start_step) / max(time.time() - self.start_wall, 1e-9)
+        shown = f", eval return {self.last_eval['eval/episode_return']:.2f}" if self.last_eval else ""
+        self.bar.set_postfix_str(f"{rate:.1f} steps/s{shown}")
+
+    def evaluate(self) -> None:
+        self.last_eval = _evaluate(
+            self.agent,
+            self.eval_env,
+            self.loop,
+            self.evals_done,
+            self.step,
+            self.repeat,
+            self.out,
+            self.writer,
+            self.log_file,
+            self.bar,
+        )
+        self.evals_done, self.last_eval_step = self.evals_done + 1, self.step
+        while self.next_eval <= self.step:
+            self.next_eval += self.loop.eval_every
+        self.pending_report = self.loop.report
+
+    # ---------------------------------------------------------------- state
+
+    def checkpoint(self) -> None:
+        save_checkpoint(
+            self.out / "checkpoints" / "latest.pt",
+            {
+                "kind": "train",
+                "config": json.loads(json.dumps(self.config)),
+                "counters": [self.step, self.next_eval, self.evals_done, self.last_eval_step],
+                "loop": [self.last_return, self.pending_report, self.first_reset],
+                "sums": {k: list(v) for k, v in self.sums.items()},
+                "agent": self.agent.training_state(),
+                "replay": self.replay.state_dict(),
+                "recorder": [self.recorder.env_steps, self.recorder.episodes],
+                "rng": _rng_state(self.rng, self.generator, self.env),
+                "logs": {n: (self.out / n).stat().st_size if (self.out / n).exists() else 0 for n in LOGS},
+            },
+        )
+
+    def _restore(self) -> tuple[int, int]:
+        """Load checkpoints/latest.pt (only --steps may differ) and cut the logs back to it. -> the
+        recorder's (env steps, episodes)."""
+        path = self.out / "checkpoints" / "latest.pt"
+        state = load_checkpoint(path, map_location=self.agent.device)
         saved = state.get("config", {}) if state.get("kind") == "train" else None
-        current = json.loads(json.dumps(config))
+        current = json.loads(json.dumps(self.config))
         differs = (
             None
             if saved is None
@@ -299,112 +485,23 @@ def train(run: TrainRun) -> dict[str, Any]:
         )
         if saved is None or differs:
             raise CheckpointError(
-                f"{out / 'checkpoints' / 'latest.pt'} was written by a different configuration ({differs}); "
-                "only --steps may change on --resume"
+                f"{path} was written by a different configuration ({differs}); only --steps may change on --resume"
             )
-        agent.load_training_state(state["agent"])
-        replay.load_state_dict(state["replay"])
-        step, next_eval, evals_done, last_eval_step = state["counters"]
-        count, last_return, pending_report, first_reset = state["loop"]
-        sums = dict(state["sums"])
-        start_env_steps, start_episode = state["recorder"]
-        restore_rng(state["rng"], generator)
-        rng.bit_generator.state = state["rng"]["actions"]
-        env.unwrapped.np_random.bit_generator.state = state["rng"]["env"]  # as it was before the next reset
+        self.agent.load_training_state(state["agent"])
+        self.replay.load_state_dict(state["replay"])  # into a larger buffer when --steps grew
+        self.step, self.next_eval, self.evals_done, self.last_eval_step = state["counters"]
+        self.last_return, self.pending_report, self.first_reset = state["loop"]
+        self.sums = {k: [float(v[0]), int(v[1])] for k, v in state["sums"].items()}
+        restore_rng(state["rng"], self.generator)
+        self.rng.bit_generator.state = state["rng"]["actions"]
+        self.env.unwrapped.np_random.bit_generator.state = state["rng"]["env"]  # as it was before the next reset
         for name, size in state["logs"].items():  # drop what was written after the checkpoint
-            if (out / name).exists():
-                with open(out / name, "r+b") as handle:
+            if (self.out / name).exists():
+                with open(self.out / name, "r+b") as handle:
                     handle.truncate(size)
-    else:
-        writer.write_run_info(run_info(run, env, config, str(device)))
-    recorder = EpisodeRecorder(env, writer, start_env_steps=start_env_steps, start_episode=start_episode)
-    log = MetricsLog(out, tensorboard=run.tensorboard)
-    repeat = int(env.unwrapped.action_repeat)
-    zeros = np.zeros(action_dim, np.float32)
-    episode, last_eval, need_reset = EpisodeState(), {}, True
-    bar = tqdm(
-        total=run.steps,
-        initial=step,
-        unit="step",
-        desc=f"train {run.env}",
-        disable=None if run.progress is None else not run.progress,
-    )
-    start_wall, start_step = time.time(), step
-    try:
-        while True:
-            if need_reset:  # an episode boundary: evaluate and checkpoint here, then reset
-                final = step >= run.steps
-                if step >= next_eval or (final and last_eval_step != step):
-                    last_eval = _evaluate(agent, eval_env, loop, evals_done, step, repeat, out, writer, log, bar)
-                    evals_done, last_eval_step = evals_done + 1, step
-                    while next_eval <= step:
-                        next_eval += loop.eval_every
-                    pending_report = loop.report
-                    save_checkpoint(
-                        out / "checkpoints" / "latest.pt",
-                        {
-                            "kind": "train",
-                            "config": json.loads(json.dumps(config)),
-                            "counters": [step, next_eval, evals_done, last_eval_step],
-                            "loop": [count, last_return, pending_report, first_reset],
-                            "sums": sums,
-                            "agent": agent.training_state(),
-                            "replay": replay.state_dict(),
-                            "recorder": [recorder.env_steps, recorder.episodes],
-                            "rng": _rng_state(rng, generator, env),
-                            "logs": {n: (out / n).stat().st_size if (out / n).exists() else 0 for n in LOGS},
-                        },
-                    )
-                if final:
-                    break
-                obs, _ = recorder.reset(seed=run.seed if first_reset else None)
-                first_reset, need_reset = False, False
-                episode = agent.observe(EpisodeState(), obs, True)
-                replay.add(obs, zeros, 0.0, True, False)
-            if step < loop.seed_steps:
-                action = rng.uniform(low, high).astype(np.float32)
-            else:
-                action = agent.act(episode, "train")
-            obs, reward, terminated, truncated, _ = recorder.step(action)
-            step += 1
-            bar.update(1)
-            need_reset = terminated or truncated
-            replay.add(obs, action, float(reward), False, need_reset)
-            if need_reset:
-                last_return = recorder.last_record.return_
-            else:
-                episode = agent.observe(episode, obs, False)
-            if step >= loop.seed_steps and step % loop.train_every == 0 and replay.can_sample(learn.seq_len):
-                for _ in range(loop.updates):
-                    window = replay.sample(learn.batch_size, learn.seq_len, generator)
-                    for key, value in agent.train_step(window).items():
-                        sums[key] = sums.get(key, 0.0) + value
-                    count += 1
-                    if pending_report:
-                        for name, image in agent.report(window).items():
-                            save_png(image, out / "images" / f"{name}_{step * repeat}.png")
-                            log.image(f"report/{name}", image, step)
-                        pending_report = False
-            if step % loop.log_every == 0:
-                values = {k: v / count for k, v in sums.items()} if count else {}
-                values.update(
-                    {
-                        "train/buffer_size": float(replay.size),
-                        "train/num_episodes": float(recorder.episodes),
-                        "train/num_steps": float(step),
-                    }
-                )
-                if last_return is not None:
-                    values["train/episode_return"] = last_return
-                log.log(step, values, env_steps=step * repeat)
-                sums, count = {}, 0
-                rate = (step - start_step) / max(time.time() - start_wall, 1e-9)
-                shown = f", eval return {last_eval['eval/episode_return']:.2f}" if last_eval else ""
-                bar.set_postfix_str(f"{rate:.1f} steps/s{shown}")
-    finally:
-        bar.close()
-        log.close()
-        env.close()
-        eval_env.close()
-    writer.finish()
-    return last_eval
+        return tuple(state["recorder"])
+
+
+def train(run: TrainRun) -> dict[str, Any]:
+    """``sold-agent train``: build the loop (or restore it with --resume) and run it to --steps."""
+    return OnlineLoop(run).train()

@@ -91,6 +91,8 @@ class PretrainRun:
             savi = dataclasses.replace(savi, decode_chunk=self.decode_chunk)
         names = [f.name for f in dataclasses.fields(PretrainConfig)]
         overrides = {n: getattr(self, n) for n in names if getattr(self, n, None) is not None}
+        if "seq_len" in overrides or "batch_size" in overrides:  # an explicit window replaces the curriculum
+            overrides["curriculum"] = ()
         return savi, dataclasses.replace(chosen.pretrain, **overrides)
 
 
@@ -175,6 +177,7 @@ def evaluate(
     """
     model.eval()
     losses, ari, ari_robot = [], [], []
+    t = frames.shape[1]
     for start in range(0, frames.shape[0], batch):
         images = to_float_images(frames[start : start + batch]).to(device)
         out = model(images)
@@ -182,13 +185,18 @@ def evaluate(
         if segmentation is not None:
             seg = segmentation[start : start + batch].flatten(0, 1)
             masks = out.decoded.masks.flatten(0, 1).cpu()
-            ari.append(fg_ari(seg, masks, envs.background_ids()))
+            ari.append(fg_ari(seg, masks, envs.background_ids()).view(-1, t))
             ari_robot.append(fg_ari(seg, masks, envs.scene_ids()))
     model.train()
     metrics = {"val/reconstruction_loss": sum(losses) / frames.shape[0]}
     if segmentation is not None:
-        metrics["val/fg_ari"] = nanmean(torch.cat(ari))
+        per_image = torch.cat(ari)  # (E, T)
+        metrics["val/fg_ari"] = nanmean(per_image)
         metrics["val/fg_ari_with_robot"] = nanmean(torch.cat(ari_robot))
+        for k in range(t):  # S2: does the decomposition hold over time? frame index 1-based
+            metrics[f"val/fg_ari_frame_{k + 1:02d}"] = nanmean(per_image[:, k])
+        if t >= 10:
+            metrics["val/fg_ari_frames_10_18"] = nanmean(per_image[:, 9:18])
     return metrics
 
 
@@ -216,7 +224,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
             f"the data holds {train_set.image_size}×{train_set.image_size} frames, the {run.preset} preset "
             f"expects {savi_config.image_size}×{savi_config.image_size}"
         )
-    train_set.check_window(train_config.seq_len)
+    train_set.check_window(max(train_config.seq_len, train_config.eval_seq_len))
     out = _prepare_run_dir(run)
     model_config = _model_config(savi_config, train_config)
 
@@ -252,7 +260,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     }
     (out / "config.json").write_text(json.dumps(resolved, indent=2) + "\n")
 
-    val_frames, val_seg = val_set.first_windows(train_config.val_episodes, train_config.seq_len)
+    val_frames, val_seg = val_set.first_windows(train_config.val_episodes, train_config.eval_seq_len)
     log = MetricsLog(out, tensorboard=run.tensorboard)
     last_eval: dict[str, float] = {}
     running, count, busy = 0.0, 0, 0.0
@@ -270,7 +278,8 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
             lr = lr_at(step, train_config.lr, train_config.warmup_steps, train_config.schedule_steps)
             for group in optimizer.param_groups:
                 group["lr"] = lr
-            images = to_float_images(train_set.sample(train_config.batch_size, train_config.seq_len, generator))
+            frames, batch = train_config.window_at(step)  # S1 curriculum
+            images = to_float_images(train_set.sample(batch, frames, generator))
             loss, grad_norm = train_step(model, optimizer, images.to(device), train_config.grad_clip, run.micro_batch)
             done = step + 1
             final = done == run.steps or (deadline is not None and time.monotonic() >= deadline)
@@ -285,6 +294,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                         "train/lr": lr,
                         "gradients/autoencoder": grad_norm,
                         "train/seconds_per_step": busy / count,
+                        "train/seq_len": float(frames),
                     },
                 )
                 running, count, busy = 0.0, 0, 0.0
@@ -294,7 +304,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                 log.log(done, last_eval)
                 improved = last_eval["val/reconstruction_loss"] < best
                 best = min(best, last_eval["val/reconstruction_loss"])
-                shown = "  ".join(f"{k.split('/')[1]} {v:.4f}" for k, v in last_eval.items())
+                shown = "  ".join(f"{k.split('/')[1]} {v:.4f}" for k, v in last_eval.items() if "_frame_" not in k)
                 bar.write(f"step {done}/{run.steps}  lr {lr:.2e}  {shown}", file=sys.stdout)
             if done % train_config.image_every == 0 or final:
                 grid = grid_image(model, val_frames[0], device)

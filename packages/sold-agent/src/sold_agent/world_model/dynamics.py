@@ -31,6 +31,7 @@ class OCVPSeq(nn.Module):
         ffn: int,
         max_length: int = 18,
         dropout: float = 0.1,
+        zero_init_output: bool = False,
     ) -> None:
         super().__init__()
         self.max_length = max_length
@@ -41,6 +42,9 @@ class OCVPSeq(nn.Module):
         self.object_blocks = nn.ModuleList(OCVPBlock(dim, heads, ffn, dropout) for _ in range(layers))
         self.time_blocks = nn.ModuleList(OCVPBlock(dim, heads, ffn, dropout) for _ in range(layers))
         self.output = nn.Linear(dim, slot_dim)
+        if zero_init_output:  # R1: start as "copy the last slots" (the residual below then adds 0)
+            nn.init.zeros_(self.output.weight)
+            nn.init.zeros_(self.output.bias)
 
     def forward(self, slots: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """slots (B, T, N, D), actions (B, T, A) with actions[:, j] applied at frame j -> (B, T, N, D):

@@ -50,7 +50,8 @@ class SAVi(nn.Module):
         """agent.md §2.6: biases 0, every >= 2-D parameter xavier-uniform, then the GRU's biases 0 and an
         orthogonal recurrent weight. LayerNorm weights keep their defaults."""
         for name, param in self.named_parameters():
-            if name.endswith("bias"):
+            # the GRU's biases are named bias_ih / bias_hh: match the last name component, not its ending
+            if name.rsplit(".", 1)[-1].startswith("bias"):
                 nn.init.zeros_(param)
             elif param.dim() >= 2:
                 nn.init.xavier_uniform_(param)

@@ -1,0 +1,318 @@
+"""The CPU recipe (R1-R10 of the sold-agent README), state slots, the slot cache and the behaviour losses."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from sold_agent.agent import SOLDAgent, imagination_starts
+from sold_agent.behavior.imagination import imagine
+from sold_agent.behavior.losses import actor_loss, critic_loss
+from sold_agent.config import LearnConfig, preset
+from sold_agent.data.replay import ReplayBuffer, Window
+from sold_agent.nn.distributions import TwoHot, symmetric_bins
+from sold_agent.world_model.dynamics import OCVPSeq
+from sold_agent.world_model.state_slots import FEATURES, StateSlots
+
+
+def window(b: int, t: int, slots: tuple[int, int] | None = None, seed: int = 0) -> Window:
+    rng = np.random.default_rng(seed)
+    first = np.zeros((b, t), bool)
+    first[:, 0] = True
+    return Window(
+        rng.integers(0, 256, (b, t, 64, 64, 3), dtype=np.uint8),
+        rng.uniform(-1, 1, (b, t, 4)).astype(np.float32),
+        rng.uniform(0, 1, (b, t)).astype(np.float32),
+        first,
+        np.zeros((b, t), bool),
+        None if slots is None else rng.normal(size=(b, t, *slots)).astype(np.float32),
+    )
+
+
+# ---------------------------------------------------------------- R1: dynamics start as a copy
+
+
+def test_zero_initialised_dynamics_copy_the_last_slots_for_every_imagined_step():
+    torch.manual_seed(0)
+    model = OCVPSeq(14, 4, 32, 2, 1, 64, max_length=4, zero_init_output=True).eval()
+    slots = torch.randn(3, 3, 5, 14)
+    predicted = model.rollout(slots, torch.randn(3, 17, 4), steps=15, num_context=3)
+    assert torch.equal(predicted, slots[:, -1:].expand(-1, 15, -1, -1))
+    default = OCVPSeq(14, 4, 32, 2, 1, 64, max_length=4).eval()  # paper init: not a copy
+    assert not torch.allclose(default.rollout(slots, torch.randn(3, 17, 4), 1, 3), slots[:, -1:])
+
+
+def test_paper_preset_keeps_the_paper_recipe_and_small_has_the_cpu_one():
+    paper, small = preset("paper"), preset("small")
+    assert not paper.dynamics.zero_init_output and paper.dynamics.max_length == 18
+    assert (paper.learn.imagine_from, paper.learn.actor_window, paper.learn.behavior_after) == ("context", 0, 0)
+    assert paper.learn.warmup_steps == 2_500 and paper.learn.finetune_autoencoder and not paper.learn.cached_slots
+    assert (paper.loop.train_every, paper.loop.updates, paper.loop.world_model_updates) == (25, 2, 0)
+    assert small.dynamics.zero_init_output and small.learn.cached_slots and not small.learn.finetune_autoencoder
+    assert small.learn.clamp_actions and small.learn.imagine_from == "all"
+    assert small.loop.world_model_updates <= small.learn.behavior_after  # the burst trains the world model only
+    state = preset("small", "state").learn
+    assert not state.cached_slots and not state.finetune_autoencoder  # nothing to cache or fine-tune
+    assert preset("small", "cnn").learn.finetune_autoencoder  # the CNN is always trained online
+    with pytest.raises(ValueError, match="slot cache needs a frozen SAVi"):
+        LearnConfig(autoencoder="cnn", cached_slots=True)
+
+
+# ---------------------------------------------------------------- R3: imagination starts
+
+
+def test_imagination_starts_cover_every_window_of_context_frames():
+    slots = torch.arange(2 * 6, dtype=torch.float32).view(2, 6, 1, 1)  # value = 6·b + t
+    actions = torch.arange(2 * 6, dtype=torch.float32).view(2, 6, 1) + 100
+    context, acted = imagination_starts(slots, actions, 3, "context")
+    assert context[:, :, 0, 0].tolist() == [[0, 1, 2], [6, 7, 8]]
+    assert acted[:, :, 0].tolist() == [[101, 102], [107, 108]]
+    context, acted = imagination_starts(slots, actions, 3, "all")
+    assert context.shape == (2 * 4, 3, 1, 1) and acted.shape == (8, 2, 1)
+    assert context[:, 0, 0, 0].tolist() == [0, 6, 1, 7, 2, 8, 3, 9]  # start-major
+    assert torch.equal(acted[:, :, 0] - 100, context[:, 1:, 0, 0])  # the actions that led to frames 1, 2
+    torch.manual_seed(0)
+    sub, sub_acted = imagination_starts(slots, actions, 3, "all", count=3)
+    assert sub.shape[0] == 3 and torch.equal(sub_acted[:, :, 0] - 100, sub[:, 1:, 0, 0])
+
+
+def test_clamped_imagined_actions_stay_in_the_action_box():
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)
+    with torch.no_grad():
+        agent.actor.head.outp.bias[4:] = 50.0  # σ → 1: samples far outside [−1, 1]
+    free = imagine(agent.dynamics, agent.actor, torch.randn(64, 2, 3, FEATURES), torch.zeros(64, 1, 4), 3)
+    held = imagine(
+        agent.dynamics, agent.actor, torch.randn(64, 2, 3, FEATURES), torch.zeros(64, 1, 4), 3, clamp_actions=True
+    )
+    assert free.actions.abs().max() > 1.5 and held.actions.abs().max() <= 1.0
+
+
+# ---------------------------------------------------------------- the behaviour losses by hand
+
+
+def test_actor_loss_by_hand_with_per_step_entropy_weights():
+    returns = torch.tensor([[3.0, 2.0, 1.0]])
+    baseline = torch.tensor([[1.0, 1.5, 9.0]])
+    entropies = torch.tensor([[0.5, 1.0, 2.0]])
+    weights = torch.tensor([[1.0, 0.5, 0.25]])
+    loss, metrics = actor_loss(returns, baseline, entropies, weights, scale=2.0, entropy_weight=0.1)
+    # return term over k < H−1: −mean(w·(R − v)/S) = −(1·2/2 + 0.5·0.5/2)/2 = −0.5625
+    # entropy term over all k, each with its own w_k: −mean(w·H) = −(0.5 + 0.5 + 0.5)/3 = −0.5
+    assert metrics["train/actor_return_loss"] == pytest.approx(-0.5625)
+    assert metrics["train/actor_entropy_loss"] == pytest.approx(-0.05)
+    assert loss.item() == pytest.approx(-0.6125)
+
+
+def test_critic_loss_by_hand():
+    bins = symmetric_bins()
+    logits = torch.zeros(1, 2, 255)
+    values = TwoHot(logits, bins)  # uniform: −log p of any two-hot target = log 255
+    weights = torch.tensor([[1.0, 0.5]])
+    loss, metrics = critic_loss(values, torch.tensor([[0.0, 1.0]]), torch.tensor([[2.0, 3.0]]), weights, 0.1)
+    nll = math.log(255)
+    assert metrics["train/critic_return_loss"] == pytest.approx(0.75 * nll, rel=1e-5)  # mean(w)·log 255
+    assert metrics["train/critic_target_regularization_loss"] == pytest.approx(0.075 * nll, rel=1e-5)
+    assert loss.item() == pytest.approx(0.825 * nll, rel=1e-5)
+    assert metrics["train/return_mse_loss"] == pytest.approx(0.5)  # uniform logits read exactly 0
+
+
+# ---------------------------------------------------------------- behaviour learning by itself
+
+
+class KnownDynamics(nn.Module):
+    """A differentiable world with no parameters: the gripper slot's position (features 4:7) moves by
+    0.5·action each step; everything else stays."""
+
+    def rollout(self, slots: torch.Tensor, actions: torch.Tensor, steps: int, num_context: int) -> torch.Tensor:
+        last = slots[:, num_context - 1 : num_context]
+        move = torch.zeros_like(last)
+        move[:, 0, 0, 4:7] = 0.5 * actions[:, num_context - 1, :3]
+        return last + move
+
+
+class KnownReward(nn.Module):
+    """r = exp(−‖p − g‖) for the gripper slot's position p and a fixed goal g; read through .mean."""
+
+    goal = torch.tensor([1.0, -1.0, 0.5])
+
+    def forward(self, slots: torch.Tensor, start: int = 0):
+        distance = (slots[:, start:, 0, 4:7] - self.goal).norm(dim=-1, keepdim=True)
+        return type("Dist", (), {"mean": torch.exp(-distance)})()
+
+
+def test_actor_critic_raises_the_imagined_return_of_a_known_world_within_seconds():
+    torch.manual_seed(0)
+    chosen = preset("debug", "state")
+    learn = dataclasses.replace(chosen.learn, horizon=5, warmup_steps=0, lr_actor=1e-3, lr_critic=1e-3)
+    agent = SOLDAgent(dataclasses.replace(chosen, learn=learn), action_dim=4)
+    agent.dynamics, agent.reward = KnownDynamics(), KnownReward()
+    slots = torch.zeros(16, 7, 3, FEATURES)
+    slots[:, :, 0, 4:7] = torch.randn(16, 1, 3)  # the gripper starts somewhere and stays for the context
+    actions = torch.zeros(16, 7, 4)
+    returns = []
+    for _ in range(100):
+        metrics: dict[str, float] = {}
+        agent.critic_target.update(agent.critic)
+        agent._train_behavior(slots, actions, metrics)
+        returns.append(metrics["imagine/return"])
+    # 0.69 at the start; about 2.3 after 100 updates (hand-checked: the sign and the gradient path are right)
+    assert np.mean(returns[-10:]) > np.mean(returns[:10]) + 0.8, (returns[:10], returns[-10:])
+
+
+# ---------------------------------------------------------------- full updates
+
+
+@pytest.mark.parametrize("autoencoder", ["savi", "state"])
+def test_train_step_at_batch_size_one(autoencoder):
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", autoencoder), action_dim=4)
+    slots = (3, FEATURES) if autoencoder == "state" else None
+    metrics = agent.train_step(window(1, 5, slots))
+    assert all(math.isfinite(v) for v in metrics.values())
+    assert {"train/actor_loss", "train/critic_loss", "imagine/lambda_return", "actor/entropy"} <= set(metrics)
+
+
+def test_actor_loss_gradients_reach_no_dynamics_reward_or_critic_parameter():
+    """In a real train_step: the actor's backward leaves every other model's gradients as they were."""
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug"), action_dim=4)
+    real = SOLDAgent._step
+    checked = []
+
+    def checking(self, group, loss, metrics, name):
+        if group != "actor":
+            return real(self, group, loss, metrics, name)
+        others = [p for m in (self.dynamics, self.reward, self.critic) for p in m.parameters()]
+        before = [None if p.grad is None else p.grad.clone() for p in others]
+        real(self, group, loss, metrics, name)
+        for p, g in zip(others, before, strict=True):
+            assert (p.grad is None and g is None) or torch.equal(p.grad, g)
+        assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in self.actor.parameters())
+        checked.append(True)
+
+    agent._step = checking.__get__(agent)
+    agent.train_step(window(2, 5))
+    assert checked == [True]
+
+
+def test_slot_cache_updates_never_run_the_autoencoder():
+    torch.manual_seed(0)
+    chosen = preset("debug")
+    chosen = dataclasses.replace(
+        chosen, learn=dataclasses.replace(chosen.learn, cached_slots=True, finetune_autoencoder=False)
+    )
+    agent = SOLDAgent(chosen, action_dim=4)
+    agent.autoencoder.forward = agent.autoencoder.decode = agent.autoencoder.encode = None  # would raise if called
+    metrics = agent.train_step(window(2, 5, (3, 32)))
+    assert "train/image_loss" not in metrics and "train/reconstruction_loss" not in metrics
+    assert "gradients/dynamics_pre_clip" in metrics and "dynamics/open_loop_mse_03" in metrics
+    with pytest.raises(ValueError, match="window has none"):
+        agent.train_step(window(2, 5))
+
+
+def test_behaviour_waits_for_the_world_model():
+    torch.manual_seed(0)
+    chosen = preset("debug", "state")
+    chosen = dataclasses.replace(chosen, learn=dataclasses.replace(chosen.learn, behavior_after=2))
+    agent = SOLDAgent(chosen, action_dim=4)
+    actor = [p.clone() for p in agent.actor.parameters()]
+    seen = [set(agent.train_step(window(2, 5, (3, FEATURES)))) for _ in range(3)]
+    assert "train/actor_loss" not in seen[0] | seen[1] and "train/actor_loss" in seen[2]
+    assert agent.steps["actor"] == 1 and "autoencoder" not in agent.optimizers
+    assert any(not torch.equal(a, b) for a, b in zip(actor, agent.actor.parameters(), strict=True))
+
+
+# ---------------------------------------------------------------- state slots (R5)
+
+
+def test_state_slots_by_hand_with_padding_velocity_and_goal():
+    builder = StateSlots(max_objects=3, has_goal=True)
+    entities = {
+        "grip": np.array([1.4, 0.75, 0.55]),
+        "opening": 0.025,
+        "objects": np.array([[1.3, 0.85, 0.45], [1.2, 0.65, 0.55]]),
+        "rgb": np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 1.0]]),
+        "goal": np.array([1.3, 0.75, 0.75]),
+    }
+    slots, positions = builder(entities, None)
+    assert slots.shape == (5, FEATURES) and slots.dtype == np.float32 and np.isfinite(slots).all()
+    assert slots[:, :4].argmax(1).tolist() == [0, 1, 1, 3, 2]  # gripper, 2 objects, padding, goal
+    np.testing.assert_allclose(slots[0, 4:7], [1.0, 0.0, 0.0], atol=1e-6)  # (1.4 − 1.3) / 0.1
+    np.testing.assert_allclose(slots[1, 4:7], [0.0, 1.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(slots[4, 4:7], [0.0, 0.0, 2.0], atol=1e-6)
+    assert slots[0, 13] == pytest.approx(0.5) and slots[1:, 13].tolist() == [0, 0, 0, 0]
+    np.testing.assert_allclose(slots[2, 10:13], [0.0, 0.5, 1.0])
+    assert not slots[:, 7:10].any()  # no velocity on the first frame
+    assert slots[3].tolist() == [0, 0, 0, 1] + [0] * 10  # padding: the type flag and nothing else
+    moved = {**entities, "grip": entities["grip"] + np.array([0.03, 0.0, -0.015])}
+    later, _ = builder(moved, positions)
+    np.testing.assert_allclose(later[0, 7:10], [1.0, 0.0, -0.5], atol=1e-6)  # per 0.03 m
+    assert not later[1:, 7:10].any()
+    with pytest.raises(ValueError, match="do not fit"):
+        builder({**entities, "objects": np.zeros((4, 3)), "rgb": np.zeros((4, 3))}, None)
+
+
+def test_state_slots_from_real_envs_and_wrappers_are_refused():
+    from sold_agent import envs
+
+    reach = envs.make_env("SOLD/ReachSpecific-v0")
+    push = envs.make_env("SOLD/PushSpecific-v0")
+    try:
+        assert envs.scene_layout(reach) == (5, False)  # Reach's goal is its target: left out
+        assert envs.scene_layout(push) == (5, True)
+        agent = SOLDAgent(preset("debug", "state"), action_dim=4)
+        agent.attach_env(reach)
+        _, info = reach.reset(seed=1)
+        state = agent.observe(None, None, True, info)
+        first = state.history[-1][0].numpy()
+        n = int(info["num_objects"])
+        assert first.shape == (6, FEATURES) and np.isfinite(first).all()
+        assert first[1 : 1 + n, 1].all() and first[1 + n :, 3].all()
+        np.testing.assert_allclose(first[1 : 1 + n, 10:13], info["object_rgb"][:n], atol=1e-6)
+        _, _, _, _, info = reach.step(np.array([1.0, 0.0, 0.0, 0.0], np.float32))
+        state = agent.observe(state, None, False, info)
+        assert state.history[-1][0, 0, 7] > 0.5  # the gripper moved along +x, about 0.03 m
+    finally:
+        reach.close()
+        push.close()
+    dmc = pytest.importorskip("dm_control")
+    del dmc
+    cartpole = envs.make_env("SOLD/DMC-CartpoleBalance-v0")
+    try:
+        with pytest.raises(ValueError, match="state slots need one of the eight SOLD tasks"):
+            SOLDAgent(preset("debug", "state"), action_dim=1).attach_env(cartpole)
+    finally:
+        cartpole.close()
+
+
+# ---------------------------------------------------------------- replay
+
+
+def test_replay_with_slots_round_trips_and_loads_into_a_larger_buffer():
+    buffer = ReplayBuffer(capacity=12, obs_shape=(2, 2, 3), action_dim=1, slot_shape=(2, 3))
+    for e in range(4):  # 4 episodes of 5 steps in 12 places: the first two are evicted, one wraps
+        for i in range(5):
+            slots = np.full((2, 3), 10 * e + i, np.float32)
+            buffer.add(np.full((2, 2, 3), e, np.uint8), np.full(1, i, np.float32), 0.0, i == 0, i == 4, slots)
+    with pytest.raises(ValueError, match="slots must be given"):
+        buffer.add(np.zeros((2, 2, 3), np.uint8), np.zeros(1, np.float32), 0.0, True, False)
+    bigger = ReplayBuffer(capacity=40, obs_shape=(2, 2, 3), action_dim=1, slot_shape=(2, 3))
+    bigger.load_state_dict(buffer.state_dict())
+    assert [n for _, n in bigger.episodes] == [5, 5] and bigger.size == buffer.size
+    a = buffer.sample(32, 4, torch.Generator().manual_seed(3))
+    b = bigger.sample(32, 4, torch.Generator().manual_seed(3))
+    for name in ("obs", "action", "slots", "is_first", "is_last"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert np.array_equal(a.slots[:, :, 0, 0], 10 * a.obs[:, :, 0, 0, 0] + a.action[:, :, 0])
+    small = ReplayBuffer(capacity=8, obs_shape=(2, 2, 3), action_dim=1, slot_shape=(2, 3))
+    with pytest.raises(ValueError, match="holding 10 steps"):
+        small.load_state_dict(buffer.state_dict())
+    plain = ReplayBuffer(capacity=12, obs_shape=(2, 2, 3), action_dim=1)
+    with pytest.raises(ValueError, match="fields"):
+        plain.load_state_dict(buffer.state_dict())
