@@ -35,7 +35,7 @@ install-results: .venv-results/.installed  # the results scripts (rliable, matpl
 	touch $@
 
 aggregate: install-results  # Table 1 and the curves from the committed runs, into results/tables/
-	.venv-results/bin/python -m results.aggregate results/bounds results/sold_small_cpu --out results/tables
+	.venv-results/bin/python -m results.aggregate results/bounds results/sold_cpu_recipe --out results/tables
 
 $(TOOLS)/.installed:
 	$(PY) -m venv $(TOOLS)

@@ -50,7 +50,8 @@ def run_figure(run: Path, title: str | None = None) -> Figure:
     metrics = read_jsonl(run / "metrics.jsonl")
     evals = read_jsonl(run / "evals.jsonl")
     config = json.loads((run / "config.json").read_text()) if (run / "config.json").exists() else {}
-    repeat = 2
+    info = json.loads((run / "run.json").read_text()) if (run / "run.json").exists() else {}
+    repeat = int(info.get("action_repeat", 1))  # evaluations are keyed by simulator steps
     fig = Figure(figsize=(15, 8), dpi=100)
     axes = fig.subplots(2, 3)
     ax = axes[0, 0]

@@ -52,7 +52,8 @@ def test_overfitting_a_fixed_batch_drops_the_loss_by_80_percent_within_300_steps
 def test_a_run_writes_metrics_grids_and_checkpoints(tiny_data, tmp_path):
     out = tmp_path / "run"
     result = pretrain(debug_run(tiny_data, out))
-    assert set(result) == {"val/reconstruction_loss", "val/fg_ari", "val/fg_ari_with_robot"}
+    per_frame = {f"val/fg_ari_frame_{k:02d}" for k in (1, 2, 3)}  # S2: the debug window is 3 frames
+    assert set(result) == {"val/reconstruction_loss", "val/fg_ari", "val/fg_ari_with_robot"} | per_frame
     assert -1.0 <= result["val/fg_ari"] <= 1.0  # ARI can be slightly negative early on
     records = read_metrics(out)
     assert [r["step"] for r in records if "val/fg_ari" in r] == [3, 6]
@@ -160,3 +161,52 @@ def test_micro_batches_give_the_same_step():
         assert loss == pytest.approx(states[0][0], rel=1e-6) and norm == pytest.approx(states[0][1], rel=1e-4)
         for a, b in zip(params, states[0][2], strict=True):
             assert torch.allclose(a, b, atol=1e-7, rtol=1e-4)
+
+
+def test_the_window_curriculum_and_its_checks():
+    from sold_agent.config import PretrainConfig
+
+    small = preset("small").pretrain
+    assert [small.window_at(s) for s in (0, 999, 1_000, 1_599, 1_600, 9_999)] == [
+        (2, 16),
+        (2, 16),
+        (4, 8),
+        (4, 8),
+        (8, 4),
+        (8, 4),
+    ]
+    assert small.seq_len == 8 and small.eval_seq_len == 18  # S2: scored on the agent's 18-frame window
+    paper = preset("paper").pretrain
+    assert paper.window_at(123) == (8, 64) and paper.eval_seq_len == 8  # no curriculum: the paper's recipe
+    with pytest.raises(ValueError, match="ends at 4 frames but seq_len is 8"):
+        PretrainConfig(seq_len=8, curriculum=((0, 2, 4), (10, 4, 4)))
+    with pytest.raises(ValueError, match="increasing start steps"):
+        PretrainConfig(seq_len=8, curriculum=((10, 2, 4), (5, 8, 4)))
+    run = PretrainRun(data=".", out=".", steps=1, preset="small", seq_len=4)
+    assert run.configs()[1].curriculum == () and run.configs()[1].window_at(0) == (4, 16)  # explicit window wins
+
+
+def test_fg_ari_is_reported_per_frame_over_the_validation_window(tiny_data):
+    from sold_agent import envs
+    from sold_agent.metrics import fg_ari, nanmean
+    from sold_agent.train.pretrain import evaluate
+
+    torch.manual_seed(0)
+    model = SAVi(preset("debug").savi).eval()
+    frames, segmentation = EpisodeDataset.load(tiny_data, "val").first_windows(2, 9)
+    scores = evaluate(model, frames, segmentation, 2, torch.device("cpu"))
+    with torch.no_grad():
+        masks = model(to_float_images(frames)).decoded.masks  # (E, T, N, 1, H, W), slots from frame 1 on
+    for k in range(9):  # frame k+1 of every episode, scored on its own
+        direct = nanmean(fg_ari(segmentation[:, k], masks[:, k], envs.background_ids()))
+        assert scores[f"val/fg_ari_frame_{k + 1:02d}"] == pytest.approx(direct, abs=1e-9), k
+    assert "val/fg_ari_frames_10_18" not in scores  # only windows of 10 frames or more have it
+
+
+def test_curricula_that_cannot_run_are_refused():
+    from sold_agent.config import PretrainConfig
+
+    with pytest.raises(ValueError, match="at or after the end of the schedule"):
+        PretrainConfig(seq_len=8, warmup_steps=10, schedule_steps=1_000, curriculum=((0, 2, 4), (1_000, 8, 4)))
+    with pytest.raises(ValueError, match="longer than seq_len"):
+        PretrainConfig(seq_len=8, curriculum=((0, 16, 4), (10, 8, 4)))

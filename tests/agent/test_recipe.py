@@ -52,6 +52,10 @@ def test_paper_preset_keeps_the_paper_recipe_and_small_has_the_cpu_one():
     assert not paper.dynamics.zero_init_output and paper.dynamics.max_length == 18
     assert (paper.learn.imagine_from, paper.learn.actor_window, paper.learn.behavior_after) == ("context", 0, 0)
     assert paper.learn.warmup_steps == 2_500 and paper.learn.finetune_autoencoder and not paper.learn.cached_slots
+    assert not paper.learn.clamp_actions and paper.learn.imagine_starts == 0 and paper.dynamics.dim == 256
+    lrs = [getattr(paper.learn, f"lr_{g}") for g in ("autoencoder", "dynamics", "reward", "actor", "critic")]
+    assert lrs == [3e-5, 1e-4, 1e-4, 3e-5, 3e-5]  # agent.md §7.1
+    assert not paper.pretrain.curriculum and paper.pretrain.seq_len == 8
     assert (paper.loop.train_every, paper.loop.updates, paper.loop.world_model_updates) == (25, 2, 0)
     assert small.dynamics.zero_init_output and small.learn.cached_slots and not small.learn.finetune_autoencoder
     assert small.learn.clamp_actions and small.learn.imagine_from == "all"
@@ -110,16 +114,21 @@ def test_actor_loss_by_hand_with_per_step_entropy_weights():
 
 
 def test_critic_loss_by_hand():
-    bins = symmetric_bins()
+    bins = symmetric_bins()  # bins[127] = 0; neighbours 20/127 apart (symlog space)
     logits = torch.zeros(1, 2, 255)
-    values = TwoHot(logits, bins)  # uniform: −log p of any two-hot target = log 255
+    logits[0, :, 127] = math.log(3.0)  # both steps: p(bin 127) = 3/257, every other bin 1/257
+    values = TwoHot(logits, bins)
     weights = torch.tensor([[1.0, 0.5]])
-    loss, metrics = critic_loss(values, torch.tensor([[0.0, 1.0]]), torch.tensor([[2.0, 3.0]]), weights, 0.1)
-    nll = math.log(255)
-    assert metrics["train/critic_return_loss"] == pytest.approx(0.75 * nll, rel=1e-5)  # mean(w)·log 255
-    assert metrics["train/critic_target_regularization_loss"] == pytest.approx(0.075 * nll, rel=1e-5)
-    assert loss.item() == pytest.approx(0.825 * nll, rel=1e-5)
-    assert metrics["train/return_mse_loss"] == pytest.approx(0.5)  # uniform logits read exactly 0
+    returns, targets = torch.tensor([[0.0, 1.0]]), torch.tensor([[0.0, 0.0]])
+    loss, metrics = critic_loss(values, returns, targets, weights, 0.1)
+    peak = -math.log(3 / 257)  # −log p of a target at 0: all its two-hot mass on bin 127
+    off = math.log(257)  # a target of 1 (symlog ln 2) splits between bins 131 and 132, each at 1/257
+    assert metrics["train/critic_return_loss"] == pytest.approx((peak + 0.5 * off) / 2, rel=1e-5)
+    assert metrics["train/critic_target_regularization_loss"] == pytest.approx(0.1 * 1.5 * peak / 2, rel=1e-5)
+    assert loss.item() == pytest.approx((peak + 0.5 * off) / 2 + 0.1 * 1.5 * peak / 2, rel=1e-5)
+    swapped, _ = critic_loss(values, targets, returns, weights, 0.1)  # returns and targets in the wrong terms
+    assert swapped.item() == pytest.approx(1.5 * peak / 2 + 0.1 * (peak + 0.5 * off) / 2, rel=1e-5)
+    assert metrics["train/return_mse_loss"] == pytest.approx(0.5, abs=1e-6)  # both read 0; returns 0 and 1
 
 
 # ---------------------------------------------------------------- behaviour learning by itself
@@ -316,3 +325,19 @@ def test_replay_with_slots_round_trips_and_loads_into_a_larger_buffer():
     plain = ReplayBuffer(capacity=12, obs_shape=(2, 2, 3), action_dim=1)
     with pytest.raises(ValueError, match="fields"):
         plain.load_state_dict(buffer.state_dict())
+
+
+def test_a_checkpoint_rebuilds_the_preset_it_was_trained_with():
+    """`sold-agent evaluate` builds the agent from the run's config, not from today's named preset."""
+    from sold_agent.config import DynamicsConfig, preset_from_config, to_dict
+
+    small = preset("small", "state")
+    config = {
+        "preset": "small",
+        **{k: to_dict(getattr(small, k)) for k in ("savi", "dynamics", "sat", "learn", "loop")},
+    }
+    assert preset_from_config(config).learn == small.learn and preset_from_config(config).dynamics == small.dynamics
+    old = dict(config, dynamics={"dim": 128, "heads": 4, "layers": 2, "ffn": 256, "max_length": 18, "dropout": 0.1})
+    assert preset_from_config(old).dynamics == DynamicsConfig(dim=128, heads=4, layers=2, ffn=256)  # older run
+    with pytest.raises(ValueError, match="unknown LearnConfig fields"):
+        preset_from_config(dict(config, learn={**config["learn"], "bogus": 1}))

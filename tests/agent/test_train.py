@@ -247,3 +247,33 @@ def test_debug_preset_end_to_end_with_its_own_pretraining(tmp_path):
     assert (out / "pretrain" / "savi" / "checkpoints" / "best.pt").exists()
     result = read_run(out)
     assert result.info.pretrain_env_steps == 16 * 25 * 2 and [e.env_steps for e in result.evals] == [0, 200]
+
+
+def test_the_world_model_burst_runs_once_before_behaviour_learning(tmp_path, monkeypatch):
+    """R4: at the first training point `world_model_updates` extra updates, without actor or critic."""
+    import dataclasses
+
+    from sold_agent.train import loop as loop_module
+
+    def with_burst(name, autoencoder="savi"):
+        chosen = preset(name, autoencoder)
+        return dataclasses.replace(
+            chosen,
+            loop=dataclasses.replace(chosen.loop, world_model_updates=3),
+            learn=dataclasses.replace(chosen.learn, behavior_after=3),
+        )
+
+    monkeypatch.setattr(loop_module, "preset", with_burst)
+    calls = []
+    real = SOLDAgent.train_step
+
+    def counting(self, window):
+        calls.append(self.updates)
+        return real(self, window)
+
+    monkeypatch.setattr(SOLDAgent, "train_step", counting)
+    out = tmp_path / "burst"
+    train(run(out, None, autoencoder="state", steps=100))  # training points at agent steps 50, 75, 100
+    assert calls == list(range(9))  # 2 + 3 at step 50, then 2 and 2
+    steps = torch.load(out / "checkpoints" / "latest.pt", weights_only=True)["agent"]["steps"]
+    assert steps["dynamics"] == 9 and steps["actor"] == 6 and steps["critic"] == 6

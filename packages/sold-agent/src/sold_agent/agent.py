@@ -256,7 +256,7 @@ class SOLDAgent(nn.Module):
         )
         self._step("critic", loss, metrics, "critic")
         metrics.update(critic_metrics)
-        taken = rollout.actions.detach()
+        taken = rollout.samples.detach()  # before R10's clip: shows how far the actor reaches outside the box
         metrics.update(
             {
                 "imagine/reward": rewards_hat.detach().mean().item(),

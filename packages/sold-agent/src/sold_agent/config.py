@@ -139,6 +139,13 @@ class PretrainConfig:
                 or any(int(f) < 1 or int(b) < 1 for _, f, b in self.curriculum)
             ):
                 raise ValueError(f"curriculum needs increasing start steps and lengths >= 1, got {self.curriculum}")
+            if starts[-1] >= self.schedule_steps:
+                raise ValueError(
+                    f"the curriculum's last stage starts at step {starts[-1]}, at or after the end of the "
+                    f"schedule ({self.schedule_steps}), where the learning rate is 0"
+                )
+            if any(int(f) > self.seq_len for _, f, _ in self.curriculum):
+                raise ValueError(f"no curriculum stage may be longer than seq_len {self.seq_len}: {self.curriculum}")
             if int(self.curriculum[-1][1]) != self.seq_len:
                 last = self.curriculum[-1][1]
                 raise ValueError(f"the curriculum ends at {last} frames but seq_len is {self.seq_len}")
@@ -327,8 +334,8 @@ def _named_preset(name: str) -> Preset:
                 behavior_after=1_000,
                 clamp_actions=True,
             ),
-            # R9: one update every 4 agent steps (paper: 2 every 25), the most the update time allows while
-            # acting still gets a third of the wall time
+            # R9: one update every 4 agent steps (paper: 2 every 25): about three quarters of the wall time
+            # goes to updates, the rest to acting
             LoopConfig(seed_steps=500, train_every=4, updates=1, world_model_updates=1_000),
         )
     if name == "debug":
@@ -353,10 +360,10 @@ def _named_preset(name: str) -> Preset:
                 lr=1e-3,
                 warmup_steps=10,
                 schedule_steps=300,
-                log_every=5,
-                eval_every=10,
-                image_every=10,
-                checkpoint_every=10,
+                log_every=25,
+                eval_every=100,
+                image_every=100,
+                checkpoint_every=100,
                 val_episodes=4,
             ),
             DynamicsConfig(dim=32, heads=2, layers=1, ffn=64),
@@ -387,6 +394,26 @@ def savi_from_dict(values: dict[str, Any]) -> SAViConfig:
     if unknown:
         raise ValueError(f"unknown SAVi config fields {sorted(unknown)}")
     return SAViConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+
+def _from_dict(cls: type, values: dict[str, Any]) -> Any:
+    """A config dataclass from ``to_dict`` output; fields it lacks (older runs) keep their defaults."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(values) - names
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} fields {sorted(unknown)}")
+
+    def back(v: Any) -> Any:
+        return tuple(back(x) for x in v) if isinstance(v, list) else v
+
+    return cls(**{k: back(v) for k, v in values.items()})
+
+
+def preset_from_config(config: dict[str, Any]) -> Preset:
+    """The preset a train run was made with, from its config.json / checkpoint config (the model sizes
+    and recipe as they were then, not as the named preset is today)."""
+    parts = {"savi": SAViConfig, "dynamics": DynamicsConfig, "sat": SATConfig, "learn": LearnConfig, "loop": LoopConfig}
+    return Preset(config["preset"], **{k: _from_dict(cls, config[k]) for k, cls in parts.items() if k in config})
 
 
 def resolve_device(device: str) -> torch.device:

@@ -26,8 +26,9 @@ def frozen(*modules: nn.Module):
 @dataclass
 class Rollout:
     slots: torch.Tensor  # (B, C + H, N, D): the context, then the imagined frames (with gradients)
-    actions: torch.Tensor  # (B, H, A) imagined actions, taken at frames C − 1 .. C + H − 2
+    actions: torch.Tensor  # (B, H, A) imagined actions as the dynamics got them, at frames C − 1 .. C + H − 2
     entropies: torch.Tensor  # (B, H)
+    samples: torch.Tensor  # (B, H, A) the actor's samples before R10's clip (= actions without it)
 
 
 def imagine(
@@ -47,15 +48,15 @@ def imagine(
     (R10) the dynamics get the action clipped to [−1, 1], as the env clips it; entropies are unchanged.
     """
     z, acted = slots, actions
-    taken, entropies = [], []
+    taken, entropies, samples = [], [], []
     for _ in range(horizon):
         seen = z.detach() if actor_window <= 0 else z.detach()[:, -actor_window:]
         dist = actor(seen, start=seen.shape[1] - 1)  # batch shape (B, 1)
-        action = dist.rsample()  # (B, 1, A), unclamped (reference)
-        if clamp_actions:
-            action = action.clamp(-1.0, 1.0)
+        sample = dist.rsample()  # (B, 1, A), unclamped (reference)
+        action = sample.clamp(-1.0, 1.0) if clamp_actions else sample
         entropies.append(dist.entropy()[:, 0])
         taken.append(action[:, 0])
+        samples.append(sample[:, 0])
         acted = torch.cat([acted, action], dim=1)
         z = torch.cat([z, dynamics.rollout(z, acted, steps=1, num_context=z.shape[1])], dim=1)
-    return Rollout(z, torch.stack(taken, 1), torch.stack(entropies, 1))
+    return Rollout(z, torch.stack(taken, 1), torch.stack(entropies, 1), torch.stack(samples, 1))

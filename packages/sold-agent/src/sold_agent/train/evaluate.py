@@ -11,7 +11,7 @@ import tyro
 
 from sold_agent import envs
 from sold_agent.agent import SOLDAgent
-from sold_agent.config import preset, resolve_device
+from sold_agent.config import preset_from_config, resolve_device
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint
 
 
@@ -38,7 +38,7 @@ def load_agent(path: Path, device: str = "cpu") -> tuple[SOLDAgent, dict[str, An
     if state.get("kind") != "train":
         raise CheckpointError(f"{path} is a {state.get('kind')!r} checkpoint, not a `sold-agent train` one")
     config = state["config"]
-    chosen = preset(config["preset"], config["learn"]["autoencoder"])
+    chosen = preset_from_config(config)  # the sizes the run was trained with, whatever the preset is today
     action_dim = state["agent"]["model"]["dynamics.action.weight"].shape[1]  # Linear(A -> dim)
     agent = SOLDAgent(chosen, action_dim, device)
     agent.load_training_state(state["agent"])

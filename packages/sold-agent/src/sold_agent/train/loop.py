@@ -114,7 +114,11 @@ def _load_autoencoder(agent: SOLDAgent, path: Path) -> None:
 
 
 def _pretrain_episodes(run: TrainRun) -> int:
-    return run.pretrain_episodes or preset(run.preset).loop.pretrain_episodes
+    if run.pretrain_episodes is None:
+        return preset(run.preset).loop.pretrain_episodes
+    if run.pretrain_episodes < 1:
+        raise ValueError(f"--pretrain-episodes must be >= 1, got {run.pretrain_episodes}")
+    return run.pretrain_episodes
 
 
 def _pretrain_first(run: TrainRun, out: Path, device: str) -> Path:

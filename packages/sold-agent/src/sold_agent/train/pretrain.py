@@ -224,7 +224,17 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
             f"the data holds {train_set.image_size}×{train_set.image_size} frames, the {run.preset} preset "
             f"expects {savi_config.image_size}×{savi_config.image_size}"
         )
-    train_set.check_window(max(train_config.seq_len, train_config.eval_seq_len))
+    train_set.check_window(train_config.seq_len)
+    if train_config.curriculum and run.steps <= train_config.curriculum[-1][0]:
+        frames = train_config.window_at(run.steps - 1)[0]
+        print(
+            f"warning: --steps {run.steps} ends before the curriculum's last stage (step "
+            f"{train_config.curriculum[-1][0]}): training stops at {frames}-frame windows",
+            file=sys.stderr,
+        )
+    eval_len = min(train_config.eval_seq_len, val_set.episode_length)
+    if eval_len < train_config.eval_seq_len:
+        print(f"validation episodes have {val_set.episode_length} frames: scoring {eval_len}-frame sequences")
     out = _prepare_run_dir(run)
     model_config = _model_config(savi_config, train_config)
 
@@ -260,7 +270,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     }
     (out / "config.json").write_text(json.dumps(resolved, indent=2) + "\n")
 
-    val_frames, val_seg = val_set.first_windows(train_config.val_episodes, train_config.eval_seq_len)
+    val_frames, val_seg = val_set.first_windows(train_config.val_episodes, eval_len)
     log = MetricsLog(out, tensorboard=run.tensorboard)
     last_eval: dict[str, float] = {}
     running, count, busy = 0.0, 0, 0.0
