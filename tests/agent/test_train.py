@@ -210,6 +210,7 @@ def test_resume_with_a_larger_budget_continues_the_run(debug_savi, tmp_path):
     assert set(last) == {"eval/episode_return", "eval/success_rate"}
     result = read_run(out)
     assert [e.env_steps for e in result.evals] == [0, 200, 300] and result.episodes[-1].env_steps == 300
+    assert result.info.budget_env_steps == 300 and result.info.config["steps"] == 150  # run.json follows
     state = torch.load(out / "checkpoints" / "latest.pt", weights_only=True)
     assert state["counters"][0] == 150 and state["replay"]["capacity"] > 100 + 100 // 25 + 2
 

@@ -329,6 +329,7 @@ class OnlineLoop:
         start_env_steps, start_episode = 0, 0
         if run.resume:
             start_env_steps, start_episode = self._restore()
+            self._update_budget()
         else:
             self.writer.write_run_info(run_info(run, self.env, self.config, str(device)))
         self.recorder = EpisodeRecorder(
@@ -474,6 +475,26 @@ class OnlineLoop:
                 "logs": {n: (self.out / n).stat().st_size if (self.out / n).exists() else 0 for n in LOGS},
             },
         )
+
+    def _update_budget(self) -> None:
+        """A resumed run may have a new --steps: run.json's budget follows it, and its end_time is cleared
+        until the run ends again."""
+        import dataclasses
+
+        from sold_envs.protocol import config_sha256, read_run
+
+        info = read_run(self.out).info
+        budget = self.run.steps * int(self.env.unwrapped.action_repeat)
+        if info.budget_env_steps != budget or info.end_time is not None:
+            self.writer.write_run_info(
+                dataclasses.replace(
+                    info,
+                    budget_env_steps=budget,
+                    config=self.config,
+                    config_sha256=config_sha256(self.config),
+                    end_time=None,
+                )
+            )
 
     def _restore(self) -> tuple[int, int]:
         """Load checkpoints/latest.pt (only --steps may differ) and cut the logs back to it. -> the
