@@ -68,7 +68,8 @@ def run_case(name: str, batch: int, chunk: int, reps: int, threads: int) -> dict
         chosen = preset(name)
     chosen = dataclasses.replace(
         chosen,
-        learn=dataclasses.replace(chosen.learn, batch_size=batch),
+        # behavior_after 0: every timed update is a full one (R4 would hold actor and critic back)
+        learn=dataclasses.replace(chosen.learn, batch_size=batch, behavior_after=0),
         savi=dataclasses.replace(chosen.savi, decode_chunk=chunk),
     )
     agent = SOLDAgent(chosen, action_dim=4)
