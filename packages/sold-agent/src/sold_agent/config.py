@@ -287,8 +287,8 @@ def _named_preset(name: str) -> Preset:
         return Preset("paper")
     if name == "small":
         # CPU-feasible (A10): one stride-2 encoder conv (32×32 feature grid), the 8×8 broadcast decoder,
-        # and a recipe for about an hour on 2 cores that favours many small steps: batch 16 × 2 frames,
-        # LR 4e-4, 250 warm-up steps, cosine over 6,000 steps. Slots, corrector and predictor as 'paper'.
+        # a SAVi pre-training of about 45 minutes on 2 cores with a window curriculum (S1), and the CPU
+        # recipe R1-R10 of the package README. Slots, corrector and predictor as 'paper'.
         return Preset(
             "small",
             SAViConfig(
