@@ -72,14 +72,12 @@ def imagination_starts(
         return slots[:, :context], actions[:, 1:context]
     if mode != "all":
         raise ValueError(f"imagine_from must be 'context' or 'all', got {mode!r}")
-    t = slots.shape[1]
-    starts = range(t - context + 1)
-    contexts = torch.cat([slots[:, s : s + context] for s in starts])
-    acted = torch.cat([actions[:, s + 1 : s + context] for s in starts])
-    if 0 < count < contexts.shape[0]:
-        pick = torch.randperm(contexts.shape[0])[:count].to(contexts.device)
-        contexts, acted = contexts[pick], acted[pick]
-    return contexts, acted
+    b, t = slots.shape[:2]
+    order = torch.arange(b * (t - context + 1), device=slots.device)  # start-major: start i // B, row i % B
+    if 0 < count < order.numel():
+        order = order[torch.randperm(order.numel())[:count].to(slots.device)]
+    rows, frames = order % b, (order // b)[:, None] + torch.arange(context, device=slots.device)
+    return slots[rows[:, None], frames], actions[rows[:, None], frames[:, 1:]]
 
 
 class SOLDAgent(nn.Module):

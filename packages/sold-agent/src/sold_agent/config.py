@@ -387,15 +387,6 @@ def to_dict(config: Any) -> dict[str, Any]:
     return dataclasses.asdict(config)
 
 
-def savi_from_dict(values: dict[str, Any]) -> SAViConfig:
-    """Rebuild a SAViConfig from ``to_dict`` output (lists back to tuples)."""
-    names = {f.name for f in dataclasses.fields(SAViConfig)}
-    unknown = set(values) - names
-    if unknown:
-        raise ValueError(f"unknown SAVi config fields {sorted(unknown)}")
-    return SAViConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
-
-
 def _from_dict(cls: type, values: dict[str, Any]) -> Any:
     """A config dataclass from ``to_dict`` output; fields it lacks (older runs) keep their defaults."""
     names = {f.name for f in dataclasses.fields(cls)}
@@ -407,6 +398,11 @@ def _from_dict(cls: type, values: dict[str, Any]) -> Any:
         return tuple(back(x) for x in v) if isinstance(v, list) else v
 
     return cls(**{k: back(v) for k, v in values.items()})
+
+
+def savi_from_dict(values: dict[str, Any]) -> SAViConfig:
+    """Rebuild a SAViConfig from ``to_dict`` output (lists back to tuples)."""
+    return _from_dict(SAViConfig, values)
 
 
 def preset_from_config(config: dict[str, Any]) -> Preset:
