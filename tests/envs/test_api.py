@@ -1,6 +1,12 @@
-"""Gymnasium contract: check_env, truthful spaces, episode lengths, info schema, clear errors."""
+"""Gymnasium contract: check_env, truthful spaces, episode lengths, info schema, clear errors, strict inputs,
+locked identities, render conventions, copies."""
 
 from __future__ import annotations
+
+import copy
+import inspect
+import pickle
+import re
 
 import gymnasium
 import numpy as np
@@ -8,7 +14,11 @@ import pytest
 from envs_helpers import BLOCK_IDS, PICK_IDS, REACH_IDS, TASK_IDS, active
 from gymnasium.utils.env_checker import check_env
 
-from sold_envs.core.validation import ResetNeeded
+from sold_envs.core.rendering import Renderer
+from sold_envs.core.validation import LockedKwargError, ResetNeeded
+from sold_envs.registration import EnvFactory
+from sold_envs.tasks.manipulate import PushEnv
+from sold_envs.tasks.reach import ReachEnv
 
 INFO_KEYS = {
     "success",
@@ -103,6 +113,12 @@ def test_step_before_reset_is_refused(make_env):
         (np.array([0.0, np.nan, 0.0, 0.0]), "finite"),
         (np.array([np.inf, 0.0, 0.0, 0.0]), "finite"),
         ("left", "numeric"),
+        (np.array(["0.1", "0", "0", "0"]), "numeric"),
+        (["0.1", "0", "0", "0"], "numeric"),
+        (np.array([True, False, True, False]), "numeric"),
+        ([True, False, True, False], "numeric"),
+        (np.array([0.1 + 0.5j, 0, 0, 0]), "numeric"),
+        (np.array([0.1, 0, 0, 0], dtype=object), "numeric"),
     ],
 )
 def test_bad_actions_are_refused(make_env, action, message):
@@ -110,6 +126,17 @@ def test_bad_actions_are_refused(make_env, action, message):
     env.reset(seed=0)
     with pytest.raises(ValueError, match=message):
         env.step(action)
+
+
+@pytest.mark.parametrize(
+    "action", [np.array([1, 0, -1, 0]), np.array([1, 0, -1, 0], np.int8), np.array([1.0, 0, -1, 0], np.float16)]
+)
+def test_real_numeric_actions_of_any_width_are_accepted(make_env, action):
+    env = make_env("SOLD/ReachSpecific-v0", fast_render=True)
+    env.reset(seed=0)
+    moved = env.step(action)[4]["grip_pos"]
+    env.reset(seed=0)
+    np.testing.assert_array_equal(env.step(action.astype(np.float32))[4]["grip_pos"], moved)
 
 
 def test_out_of_range_actions_are_clipped(make_env):
@@ -136,6 +163,9 @@ def test_out_of_range_actions_are_clipped(make_env):
         ("SOLD/PushSpecific-v0", {"action_repeat": 0}, "positive"),
         ("SOLD/PushSpecific-v0", {"reward_type": "shaped"}, "reward_type"),
         ("SOLD/PushSpecific-v0", {"render_mode": "rgb"}, "render_mode"),
+        ("SOLD/PushSpecific-v0", {"render_mode": "human"}, "'human' is not supported"),
+        ("SOLD/PushSpecific-v0", {"render_size": (64, 64, 3)}, "render_size"),
+        ("SOLD/PushSpecific-v0", {"render_size": 8}, "render_size"),
         ("SOLD/PushSpecific-v0", {"target": "bluest"}, "target"),
         ("SOLD/PushDistinct-v0", {"distinct_distractor_colors": False}, "Specific tasks only"),
         ("SOLD/PushSpecific-v0", {"exact_air_probability": True}, "Pick tasks only"),
@@ -144,6 +174,60 @@ def test_out_of_range_actions_are_clipped(make_env):
 def test_bad_kwargs_are_refused(env_id, kwargs, message):
     with pytest.raises(ValueError, match=message):
         gymnasium.make(env_id, **kwargs)
+
+
+def test_human_render_mode_is_refused_at_make():
+    """Not at the first reset: Gymnasium's HumanRendering fallback (which needs pygame) is not applied."""
+    with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+        gymnasium.make("SOLD/ReachSpecific-v0", render_mode="human")
+    with pytest.raises(ValueError, match="'human' is not supported"):
+        ReachEnv(render_mode="human")
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs, points_to",
+    [
+        ("SOLD/ReachSpecific-v0", {"target": "distinct"}, "Use SOLD/ReachDistinct-v0"),
+        ("SOLD/PushDistinct-v0", {"target": "specific"}, "Use SOLD/PushSpecific-v0"),
+        ("SOLD/PickDistinct-v0", {"family": "push"}, "Use SOLD/PushDistinct-v0"),
+        ("SOLD/PickSpecific-v0", {"family": "reach", "target": "distinct_groups"}, "Use SOLD/ReachDistinctGroups-v0"),
+        ("SOLD/PushSpecific-v0", {"target": "specific_relative"}, "PushEnv(target='specific_relative')"),
+        ("SOLD/ReachSpecific-v0", {"family": "throw"}, "sold-envs list"),
+    ],
+)
+def test_identity_kwargs_are_locked(env_id, kwargs, points_to):
+    """A registered id's family and target rule cannot be overridden: results keyed by id stay right."""
+    with pytest.raises(LockedKwargError, match=re.escape(points_to)) as error:
+        gymnasium.make(env_id, **kwargs)
+    assert env_id in str(error.value) and "mislabelled" in str(error.value)
+
+
+def test_identity_kwargs_with_their_own_values_are_accepted(make_env):
+    env = make_env("SOLD/ReachSpecific-v0", target="specific", family="reach")
+    assert env.task_name == "reach-specific" and env.spec.id == "SOLD/ReachSpecific-v0"
+    # The family classes themselves build any target rule (the generic constructor).
+    push_relative = PushEnv(target="specific_relative")
+    assert push_relative.task_name == "push-specific_relative"
+    push_relative.close()
+
+
+def test_registration_keeps_the_kwargs_and_the_signature():
+    spec = gymnasium.spec("SOLD/PushSpecific-v0")
+    assert spec.kwargs == {"target": "specific"}
+    assert isinstance(spec.entry_point, EnvFactory) and spec.entry_point.env_class is PushEnv
+    assert inspect.signature(spec.entry_point).parameters["action_repeat"].default == 2
+
+
+@pytest.mark.parametrize("flag", ["fast_render", "distinct_distractor_colors", "exact_air_probability"])
+@pytest.mark.parametrize("value", ["no", "False", 0, 1, None, np.float64(1.0)])
+def test_flags_accept_only_bools(flag, value):
+    with pytest.raises(ValueError, match=f"{flag} must be True or False"):
+        gymnasium.make("SOLD/PickSpecific-v0", **{flag: value})
+
+
+def test_numpy_bools_are_bools(make_env):
+    env = make_env("SOLD/PickSpecific-v0", fast_render=np.bool_(True), exact_air_probability=np.True_)
+    assert env.exact_air_probability is True and env._obs_key[3] is True
 
 
 def test_bad_reset_options_are_refused(make_env):
@@ -161,7 +245,46 @@ def test_render_modes_and_sizes(make_env, env_id):
     assert obs.shape == (48, 48, 3)
     frame = env.render()
     assert frame.shape == (96, 128, 3) and frame.dtype == np.uint8
-    assert make_env(env_id).render() is None  # no render_mode: nothing to render
+
+
+def test_render_without_a_render_mode_warns(make_env):
+    """Gymnasium's convention (its classic-control envs): a warning and None."""
+    env = make_env("SOLD/ReachSpecific-v0")
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="without a render mode"):
+        assert env.render() is None
+
+
+def test_deepcopy_gives_an_independent_env(make_env):
+    env = make_env("SOLD/PushDistinct-v0", wrapped=True, render_mode="rgb_array", render_size=32)
+    env.reset(seed=4)
+    env.step(np.full(4, 0.3))
+    env.render()
+    copy_ = copy.deepcopy(env)  # renderers are not copied: the copy builds its own
+    try:
+        assert copy_.unwrapped._renderers == {} and copy_.unwrapped.model is not env.unwrapped.model
+        for _ in range(3):
+            a, b = env.step(np.full(4, -0.4)), copy_.step(np.full(4, -0.4))
+            np.testing.assert_array_equal(a[0], b[0])
+            assert a[1] == b[1]
+        np.testing.assert_array_equal(env.render(), copy_.render())
+        assert copy_.unwrapped.elapsed_sim_steps == env.unwrapped.elapsed_sim_steps == 8
+    finally:
+        copy_.close()
+
+
+def test_renderer_refuses_copies_and_survives_partial_construction(make_env):
+    env = make_env("SOLD/ReachSpecific-v0")
+    env.reset(seed=0)
+    (renderer,) = env._renderers.values()
+    for copier in (copy.deepcopy, copy.copy, pickle.dumps):
+        with pytest.raises(TypeError, match="GL context"):
+            copier(renderer)
+    partial = Renderer.__new__(Renderer)  # what a failed copy or constructor leaves for the collector
+    partial.close()
+    partial.__del__()
+    with pytest.raises(ValueError, match="unknown camera"):
+        Renderer(env.model, 16, 16, "nowhere")  # fails before any GL resource exists
 
 
 def test_fast_render_differs_only_at_edges(make_env):

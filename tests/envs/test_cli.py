@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -26,8 +27,9 @@ def test_list():
 
 def test_play_writes_a_video(tmp_path):
     path = tmp_path / "push.mp4"
-    result = run("play", "SOLD/PushSpecific-v0", "--policy", "scripted", "--episodes", "2", "--seed", "3",
+    result = run("play", "SOLD/PushSpecific-v0", "--episodes", "2", "--seed", "3",
                  "--out", str(path), "--size", "64")  # fmt: skip
+    assert "policy: scripted" in result.stdout  # the default where an env has a scripted policy
     assert "seed 3:" in result.stdout and "seed 4:" in result.stdout and "success rate" in result.stdout
     frames = iio.imread(path)
     assert frames.shape == (2 * 51, 64, 64, 3)  # reset frame + 50 agent steps, per episode
@@ -75,6 +77,35 @@ def test_demo_writes_every_task(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert len(summary) == 8 and all(s["episodes"] == 1 for s in summary)
     assert len(list(tmp_path.glob("*.mp4"))) == 8 and (tmp_path / "gallery.png").exists()
+
+
+def test_bench_points_wrapper_ids_to_their_own_benchmark():
+    result = run("bench", "--tasks", "SOLD/DMC-CartpoleBalance-v0", check=False)
+    assert result.returncode == 2 and "python -m sold_envs.suites.bench" in result.stderr
+    result = run("bench", "--tasks", "SOLD/Nope-v0", check=False)
+    assert result.returncode == 2 and "SOLD/PickDistinct-v0" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "env_id, module, extra",
+    [("SOLD/DMC-CartpoleBalance-v0", "dm_control", "dmc"), ("SOLD/MW-v0", "metaworld", "metaworld")],
+)
+def test_play_on_a_wrapper_id_without_its_extra_names_the_pip_command(env_id, module, extra):
+    if importlib.util.find_spec(module) is not None:
+        pytest.skip(f"{module} is installed here (its suite tests play this id)")
+    result = run("play", env_id, check=False)
+    assert result.returncode == 2 and f"pip install 'sold-envs[{extra}]'" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_play_takes_env_kwargs():
+    out = run("play", "SOLD/PickSpecific-v0", "--policy", "random", "--env-kwargs", '{"num_distractors": 0}').stdout
+    assert "success rate" in out
+    for bad in ("[1]", "{nope"):
+        result = run("play", "SOLD/PickSpecific-v0", "--env-kwargs", bad, check=False)
+        assert result.returncode != 0 and "JSON object" in result.stderr
+    result = run("play", "SOLD/PickSpecific-v0", "--env-kwargs", '{"target": "distinct"}', check=False)
+    assert result.returncode == 2 and "Use SOLD/PickDistinct-v0" in result.stderr and "Traceback" not in result.stderr
 
 
 def test_bench_prints_a_table():

@@ -17,6 +17,7 @@ from sold_envs.protocol import (
     SchemaError,
     config_sha256,
     eval_episode_seed,
+    eval_index,
     final_scores,
     git_sha,
     read_run,
@@ -179,6 +180,15 @@ def test_eval_seeds_are_shared_and_disjoint():
     assert eval_episode_seed(2, 4) == 12_004
     with pytest.raises(ValueError):
         eval_episode_seed(0, 1_000)  # would collide with the next evaluation's seeds
+
+
+def test_eval_index_is_the_ceiling_so_an_off_grid_final_evaluation_gets_its_own_index():
+    assert [eval_index(s) for s in (0, 1, 2_999, 3_000, 3_001, 999_000)] == [0, 1, 1, 1, 2, 333]
+    # the paper's 1M budget is 333 x 3,000 + 1,000: the final evaluation is 334 in every method
+    assert eval_index(1_000_000) == 334
+    assert eval_index(400, every_env_steps=200) == 2
+    with pytest.raises(ValueError, match="every_env_steps"):
+        eval_index(10, every_env_steps=0)
 
 
 def test_git_sha_of_a_folder_outside_git(tmp_path):

@@ -1,9 +1,13 @@
-"""Vector envs (sync, and async with spawn) work; create/close cycles leak no memory or GL contexts."""
+"""Vector envs (sync, async with spawn, async with fork) work or fail clearly, never hang; create/close cycles
+leak no memory or GL contexts."""
 
 from __future__ import annotations
 
 import gc
 import os
+import subprocess
+import sys
+import textwrap
 import threading
 
 import gymnasium
@@ -36,6 +40,76 @@ def test_vector_envs_step_and_reset(mode, kwargs):
         single.close()
     finally:
         envs.close()
+
+
+def _python(code: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    """Run ``code`` in a fresh interpreter, killed after ``timeout`` seconds (a hang fails the test)."""
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=timeout, check=False
+    )
+
+
+FORK_SCRIPT = """
+    import gymnasium, numpy as np, sold_envs
+    from sold_envs.core.rendering import ForkedRenderingError
+
+    def make():
+        return gymnasium.make("SOLD/ReachSpecific-v0", fast_render=True)
+
+    if {render_first}:  # an evaluation env in the parent, as a training loop has
+        parent = make()
+        parent.reset(seed=0)
+    envs = gymnasium.vector.AsyncVectorEnv([make, make], context="fork")
+    try:
+        obs, _ = envs.reset(seed=[0, 1])
+        obs, *_ = envs.step(np.zeros((2, 4), np.float32))
+        print("stepped", obs.shape)
+    except ForkedRenderingError as error:
+        print("refused:", error)
+    finally:
+        envs.close()
+    if {render_first}:
+        print("parent renders", parent.reset(seed=1)[0].std() > 10)
+"""
+
+
+def test_fork_after_the_parent_rendered_fails_clearly_instead_of_hanging():
+    """The GL driver state a forked worker inherits cannot render (it hangs in Mesa): the worker refuses,
+    naming context='spawn', and the parent goes on rendering."""
+    result = _python(FORK_SCRIPT.format(render_first=True))
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "refused:" in result.stdout and "context='spawn'" in result.stdout, result.stdout
+    assert "parent renders True" in result.stdout
+
+
+def test_fork_before_the_parent_rendered_works():
+    result = _python(FORK_SCRIPT.format(render_first=False))
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "stepped (2, 64, 64, 3)" in result.stdout, result.stdout
+
+
+def test_a_forked_child_drops_inherited_renderers_without_touching_them():
+    """A plain os.fork child: the inherited env refuses to render, closing it and exiting do not hang."""
+    code = """
+        import os, sys, gymnasium, sold_envs
+        from sold_envs.core import rendering
+        env = gymnasium.make("SOLD/PickDistinct-v0", render_mode="rgb_array")
+        env.reset(seed=0)
+        env.render()
+        pid = os.fork()
+        if pid == 0:
+            try:
+                env.render()
+            except rendering.ForkedRenderingError:
+                print("child refused", rendering.live_renderers(), flush=True)
+            env.close()
+            sys.exit(0)  # a normal exit: atexit hooks and interpreter teardown run in the child
+        _, status = os.waitpid(pid, 0)
+        print("child status", status, "parent", env.render().std() > 10, rendering.live_renderers())
+    """
+    result = _python(code, timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "child refused 0" in result.stdout and "child status 0 parent True 2" in result.stdout, result.stdout
 
 
 def _rss_mb() -> float:

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
+
 import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from suite_helpers import count_renders, interleaved_equals_alone, require, run_info
 
+from sold_envs.core.validation import LockedKwargError
 from sold_envs.protocol import EpisodeRecorder, RunWriter
 from sold_envs.protocol.schema import read_run
 
@@ -40,12 +45,111 @@ def test_paper_tasks_settings(make):
     assert finger.metadata["render_fps"] == pytest.approx(25.0)  # finger at 50 Hz
 
 
-def test_quadruped_uses_camera_2():
-    from sold_envs.suites.dmc import DMCEnv
+def test_quadruped_uses_camera_2_and_runs_under_the_pinned_numpy(make):
+    env = make("SOLD/DMC-v0", domain="quadruped", task="walk")
+    assert env.unwrapped.camera == 2
+    obs, _ = env.reset(seed=0)  # dm-control 1.0.28 calls np.in1d here, which NumPy 2.4 removed
+    obs2, reward, *_ = env.step(env.action_space.sample())
+    assert obs.std() > 5 and not np.array_equal(obs, obs2) and np.isfinite(reward)
+    # The shim is narrow: only dm_control's quadruped module sees in1d; NumPy itself is unchanged.
+    from dm_control.suite import quadruped
 
-    env = DMCEnv(domain="quadruped", task="walk")  # constructed only: its reset needs numpy < 2.4
-    assert env.camera == 2
-    env.close()
+    np.testing.assert_array_equal(quadruped.np.in1d([[1, 2], [3, 4]], [2, 4]), [False, True, False, True])
+    assert hasattr(np, "in1d") == (np.lib.NumpyVersion(np.__version__) < "2.4.0")
+
+
+def _one_task_per_domain() -> list[tuple[str, str]]:
+    from dm_control import suite
+
+    first: dict[str, str] = {}
+    for domain, task in suite.ALL_TASKS:
+        first.setdefault(domain, task)
+    return sorted(first.items())
+
+
+@pytest.mark.parametrize("domain, task", _one_task_per_domain())
+def test_every_domain_resets_and_steps(make, domain, task):
+    """Every domain SOLD/DMC-v0 accepts (one task each), through gymnasium.make with the default settings."""
+    env = make("SOLD/DMC-v0", domain=domain, task=task)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (64, 64, 3) and obs.std() > 5 and np.isfinite(info["state"]).all()
+    env.action_space.seed(0)
+    for _ in range(2):
+        obs, reward, _, truncated, info = env.step(env.action_space.sample())
+        assert obs.shape == (64, 64, 3) and np.isfinite(reward) and not truncated
+    assert env.unwrapped.elapsed_sim_steps == 4
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs, generic",
+    [
+        ("SOLD/DMC-CartpoleBalance-v0", {"domain": "finger", "task": "spin"}, "domain='finger', task='spin'"),
+        ("SOLD/DMC-CartpoleBalance-v0", {"task": "swingup"}, "domain='cartpole', task='swingup'"),
+        ("SOLD/DMC-FingerSpin-v0", {"domain": "walker"}, "domain='walker', task='spin'"),
+    ],
+)
+def test_named_ids_lock_domain_and_task(env_id, kwargs, generic):
+    with pytest.raises(LockedKwargError, match=re.escape(f"gymnasium.make('SOLD/DMC-v0', {generic})")):
+        gymnasium.make(env_id, **kwargs)
+
+
+def test_named_ids_accept_their_own_domain_and_task(make):
+    env = make("SOLD/DMC-CartpoleBalance-v0", domain="cartpole", task="balance")
+    assert (env.unwrapped.domain, env.unwrapped.task) == ("cartpole", "balance")
+
+
+def test_render_size_height_width_and_render_conventions(make):
+    env = make("SOLD/DMC-CartpoleBalance-v0", render_mode="rgb_array", render_size=(48, 80))
+    env.reset(seed=0)
+    assert env.render().shape == (48, 80, 3)
+    plain = make("SOLD/DMC-CartpoleBalance-v0")
+    plain.reset(seed=0)
+    with pytest.warns(UserWarning, match="without a render mode"):
+        assert plain.render() is None
+    with pytest.raises(ValueError, match="'human' is not supported"):
+        gymnasium.make("SOLD/DMC-FingerSpin-v0", render_mode="human")
+
+
+@pytest.mark.parametrize("action", [np.array([True, False]), np.array([0.5 + 1j, 0]), ["0.5", "0"]])
+def test_non_real_actions_are_refused(make, action):
+    env = make("SOLD/DMC-FingerSpin-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="real numeric"):
+        env.step(action)
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sold_envs", *args], capture_output=True, text=True, timeout=600, check=False
+    )
+
+
+def test_cli_play_shows_success_as_na():
+    result = _cli("play", "SOLD/DMC-CartpoleBalance-v0", "--episodes", "1", "--seed", "2")
+    assert result.returncode == 0, result.stderr[-2000:]
+    out = result.stdout
+    assert "policy: random" in out  # dm_control has no scripted policy
+    assert "seed 2: return" in out and "success n/a, 500 agent steps" in out and "success rate n/a" in out
+
+
+def test_cli_errors_for_dmc_ids():
+    result = _cli("play", "SOLD/DMC-CartpoleBalance-v0", "--policy", "scripted")
+    assert result.returncode == 2 and "--policy random" in result.stderr
+    result = _cli("play", "SOLD/DMC-v0")
+    assert result.returncode == 2 and "--env-kwargs" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_cli_gallery_of_dmc_ids(tmp_path):
+    import imageio.v3 as iio
+
+    path = tmp_path / "dmc.png"
+    result = _cli("gallery", "--out", str(path), "--size", "64", "--ids", "SOLD/DMC-CartpoleBalance-v0",
+                  "SOLD/DMC-v0", "--env-kwargs", '{"domain": "cartpole", "task": "swingup"}')  # fmt: skip
+    assert result.returncode == 2 and "SOLD/DMC-CartpoleBalance-v0" in result.stderr  # kwargs apply to every id
+    result = _cli("gallery", "--out", str(path), "--size", "64", "--ids", "SOLD/DMC-CartpoleBalance-v0",
+                  "SOLD/DMC-FingerSpin-v0")  # fmt: skip
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert iio.imread(path).shape[1] == 2 * 64
 
 
 def test_seeding(make):

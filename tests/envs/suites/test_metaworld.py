@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
+
 import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from suite_helpers import count_renders, interleaved_equals_alone, require, run_info
 
+from sold_envs.core.validation import LockedKwargError
 from sold_envs.protocol import EpisodeRecorder, RunWriter
 from sold_envs.protocol.schema import read_run
 
@@ -126,6 +131,57 @@ def test_recorder_records_success(make, tmp_path):
 def test_bad_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message):
         gymnasium.make("SOLD/MW-v0", **kwargs)
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs, generic",
+    [
+        ("SOLD/MW-ButtonPress-v0", {"task": "hammer-v3"}, "gymnasium.make('SOLD/MW-v0', task='hammer-v3')"),
+        ("SOLD/MW-Hammer-v0", {"task": "drawer-open-v3"}, "gymnasium.make('SOLD/MW-v0', task='drawer-open-v3')"),
+    ],
+)
+def test_named_ids_lock_the_task(env_id, kwargs, generic):
+    with pytest.raises(LockedKwargError, match=re.escape(generic)):
+        gymnasium.make(env_id, **kwargs)
+    gymnasium.make(env_id, task=gymnasium.spec(env_id).kwargs["task"]).close()  # its own task is fine
+
+
+def test_flip_takes_only_bools_and_render_size_height_width(make):
+    for value in ("yes", 0, None):
+        with pytest.raises(ValueError, match="flip must be True or False"):
+            gymnasium.make("SOLD/MW-ButtonPress-v0", flip=value)
+    env = make("SOLD/MW-ButtonPress-v0", render_mode="rgb_array", render_size=(40, 72))
+    env.reset(seed=0)
+    assert env.render().shape == (40, 72, 3)
+    with pytest.raises(ValueError, match="'human' is not supported"):
+        gymnasium.make("SOLD/MW-Hammer-v0", render_mode="human")
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sold_envs", *args], capture_output=True, text=True, timeout=600, check=False
+    )
+
+
+def test_cli_play_with_metaworlds_scripted_policy(tmp_path):
+    import imageio.v3 as iio
+
+    path = tmp_path / "button.mp4"
+    result = _cli("play", "SOLD/MW-ButtonPress-v0", "--seed", "1", "--out", str(path), "--size", "64")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "policy: scripted" in result.stdout  # Meta-World's shipped policy, on info['state']
+    assert "seed 1: return" in result.stdout and "success True, 250 agent steps" in result.stdout
+    assert "success rate 1.00" in result.stdout
+    assert iio.imread(path).shape == (251, 64, 64, 3)
+
+
+def test_cli_gallery_of_the_generic_id(tmp_path):
+    path = tmp_path / "drawer.png"
+    result = _cli("gallery", "--out", str(path), "--size", "64", "--ids", "SOLD/MW-v0",
+                  "--env-kwargs", '{"task": "drawer-open-v3"}')  # fmt: skip
+    assert result.returncode == 0 and path.exists(), result.stderr[-2000:]
+    result = _cli("gallery", "--out", str(path), "--ids", "SOLD/MW-v0")
+    assert result.returncode == 2 and "--env-kwargs" in result.stderr and "Traceback" not in result.stderr
 
 
 @pytest.mark.parametrize("env_id", ["SOLD/MW-ButtonPress-v0", "SOLD/MW-Hammer-v0"])

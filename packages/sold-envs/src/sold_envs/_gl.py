@@ -8,6 +8,10 @@ from collections.abc import MutableMapping
 
 # Whether mujoco was already imported when sold_envs applied the rule (then the rule came too late).
 MUJOCO_IMPORTED_FIRST = False
+# Set by sold_envs' renderers once this process has created an OpenGL context.
+GL_CONTEXT_CREATED = False
+# True in a process forked from one that had an OpenGL context: such a process cannot render (see below).
+FORKED_AFTER_GL = False
 
 
 def apply_mujoco_gl_default(environ: MutableMapping[str, str] | None = None) -> str | None:
@@ -39,3 +43,32 @@ def gl_failure_help() -> str:
     else:
         text += " Without a display use MUJOCO_GL=egl (or osmesa), set before mujoco is imported."
     return text
+
+
+def _egl_display_initialised() -> bool:
+    """Whether MuJoCo's EGL backend opened its display in this process (any library's renderer does that)."""
+    egl = sys.modules.get("mujoco.egl")
+    return egl is not None and getattr(egl, "EGL_DISPLAY", None) is not None
+
+
+def _mark_fork_after_gl() -> None:
+    global FORKED_AFTER_GL
+    FORKED_AFTER_GL = FORKED_AFTER_GL or GL_CONTEXT_CREATED or _egl_display_initialised()
+
+
+# A forked child inherits the parent's GL driver state but not the driver's threads: with Mesa's llvmpipe
+# every GL call there, even creating a new context, waits forever for them (the hang of
+# AsyncVectorEnv(context="fork") after the parent rendered). The child is marked here and refuses to render.
+os.register_at_fork(after_in_child=_mark_fork_after_gl)
+
+
+def fork_failure_help() -> str:
+    """What to tell a user who renders in a process forked after its parent created a GL context."""
+    return (
+        "this process was forked (e.g. by gymnasium.vector.AsyncVectorEnv with context='fork', the Linux default) "
+        "from a process that had already created an OpenGL context, and a GL driver does not survive fork: "
+        "rendering here would hang. Start the workers with context='spawn' (or 'forkserver'): "
+        "gymnasium.vector.AsyncVectorEnv(env_fns, context='spawn'), or gymnasium.make_vec(id, num_envs, "
+        "vectorization_mode='async', vector_kwargs={'context': 'spawn'}); or create the vector env before the "
+        "parent renders anything."
+    )

@@ -22,6 +22,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
+from sold_envs.suites.catalog import WRAPPERS
 from sold_envs.tasks.catalog import TASKS
 
 PEER_ID = "FetchPickAndPlaceDense-v4"
@@ -218,6 +219,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", help="also write the rows to this JSON file")
     parser.add_argument("--profile-reset", metavar="TASK", help="only print where reset() spends its time")
     args = parser.parse_args(argv)
+    task_ids = [t.id for t in TASKS]
+    for env_id in [*args.tasks, *([args.profile_reset] if args.profile_reset else [])]:
+        if env_id in task_ids:
+            continue
+        if env_id in (w.id for w in WRAPPERS):
+            parser.error(
+                f"{env_id} is a dm_control / Meta-World id: this benchmark compares the eight SOLD tasks with "
+                "gymnasium-robotics' Fetch. The wrappers have their own, against the stock pixel paths: "
+                "python -m sold_envs.suites.bench (benchmarks/wrapper_throughput.py)"
+            )
+        parser.error(f"unknown task {env_id!r}; the tasks: {', '.join(task_ids)}")
     if args.profile_reset:
         for key, value in reset_profile(args.profile_reset).items():
             print(f"{key:<22} {value:7.3f} ms")

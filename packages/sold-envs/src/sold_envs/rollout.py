@@ -9,23 +9,31 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from sold_envs.policies.scripted import RandomPolicy, scripted_policy
+from sold_envs.policies.scripted import RandomPolicy, has_scripted_policy, scripted_policy
 
 POLICIES = ("random", "scripted")
 
 
 @dataclass
 class Episode:
+    """One played episode. ``success`` / ``success_any`` are None for envs without a success signal
+    (dm_control: its metric is the return)."""
+
     seed: int
     episode_return: float = 0.0
     length: int = 0  # agent steps
-    success: bool = False  # info["success"] at the last step (the paper's metric)
-    success_any: bool = False  # at any agent step
+    success: bool | None = None  # info["success"] at the last step (the paper's metric)
+    success_any: bool | None = None  # at any agent step
     frames: list[np.ndarray] = field(default_factory=list)
 
 
+def default_policy(env: gymnasium.Env) -> str:
+    """``'scripted'`` where the env has an oracle (the eight tasks, Meta-World), else ``'random'``."""
+    return "scripted" if has_scripted_policy(env) else "random"
+
+
 def make_policy(env: gymnasium.Env, name: str, seed: int | None = None) -> Callable[[dict[str, Any]], np.ndarray]:
-    """``'scripted'`` (the family's oracle) or ``'random'`` (uniform, seeded by ``seed``)."""
+    """``'scripted'`` (the env's oracle) or ``'random'`` (uniform, seeded by ``seed``)."""
     if name == "scripted":
         return scripted_policy(env)
     if name == "random":
@@ -52,8 +60,9 @@ def play(
         done = terminated or truncated
         episode.episode_return += float(reward)
         episode.length += 1
-        episode.success = bool(info["success"])
-        episode.success_any |= episode.success
+        if "success" in info:
+            episode.success = bool(info["success"])
+            episode.success_any = bool(episode.success_any) or episode.success
         if video:
             episode.frames.append(env.render())
         if on_step is not None:
@@ -62,7 +71,12 @@ def play(
 
 
 def play_many(
-    env: gymnasium.Env, policy_name: str, episodes: int, seed: int, video: bool = False, on_step=None
+    env: gymnasium.Env,
+    policy_name: str,
+    episodes: int,
+    seed: int,
+    video: bool = False,
+    on_step: Callable[[], None] | None = None,
 ) -> Iterator[Episode]:
     """Episodes with seeds ``seed, seed + 1, ...``; the random policy is seeded with ``seed`` too."""
     policy = make_policy(env, policy_name, seed=seed)

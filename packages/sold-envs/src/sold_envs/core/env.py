@@ -39,11 +39,17 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         image_size: observation height and width in pixels (at least 16).
         camera: observation camera, ``'frontview'`` (default) or another camera of the model.
         fast_render: turn MSAA off for observations (about 2x faster on a CPU, changes edge pixels).
-        render_mode: ``None`` or ``'rgb_array'`` for ``render()``.
+        render_mode: ``None`` or ``'rgb_array'`` for ``render()``; ``'human'`` is refused (off-screen
+            rendering only).
         render_size: ``render()`` frame size, an int or (height, width).
         distinct_distractor_colors: Specific tasks only; ``False`` draws distractor colours with
             replacement, as the reference code (decision E3).
         exact_air_probability: Pick only; ``True`` lifts exactly half of the goals (decision E5).
+
+    The flags (``fast_render``, ``distinct_distractor_colors``, ``exact_air_probability``) take bools only.
+    A registered id fixes its family and ``target`` (see ``sold_envs.registration.EnvFactory``); the class
+    itself builds any target rule. ``copy.deepcopy(env)`` gives an independent env (renderers are rebuilt
+    on demand). ``elapsed_sim_steps`` counts the simulator steps of the current episode.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 12.5}
@@ -69,19 +75,22 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         super().__init__()
         validation.check_choice("target", target, list(TARGET_RULES))
         validation.check_choice("reward_type", reward_type, ["dense", "sparse"])
-        validation.check_choice("render_mode", render_mode, [None, *self.metadata["render_modes"]])
+        validation.render_mode(render_mode, self.metadata["render_modes"])
         self.action_repeat = validation.action_repeat(action_repeat, self.horizon)
         image_size = validation.image_size("image_size", image_size)
+        fast_render = validation.flag("fast_render", fast_render)
+        distinct_distractor_colors = validation.flag("distinct_distractor_colors", distinct_distractor_colors)
+        exact_air_probability = validation.flag("exact_air_probability", exact_air_probability)
         rule_class = TARGET_RULES[target]
         if rule_class is Specific:
-            self.rule: TargetRule = Specific(distinct=bool(distinct_distractor_colors))
+            self.rule: TargetRule = Specific(distinct=distinct_distractor_colors)
         elif not distinct_distractor_colors:
             raise ValueError("distinct_distractor_colors applies to the Specific tasks only")
         else:
             self.rule = rule_class()
         if exact_air_probability and not self.has_air_goals:
             raise ValueError("exact_air_probability applies to the Pick tasks only")
-        self.exact_air_probability = bool(exact_air_probability)
+        self.exact_air_probability = exact_air_probability
         self.task_name = f"{self.family}-{target}"
         self.distractor_range = validation.distractor_range(
             self.rule.default_distractors if num_distractors is None else num_distractors,
@@ -109,11 +118,8 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.labels = SegmentationLabels(self.model)
         self._renderers: dict[tuple[str, int, int, bool], Renderer] = {}
         self._closed = False
-        self._obs_key = (camera, image_size, image_size, bool(fast_render))
-        sizes = (render_size, render_size) if np.isscalar(render_size) else tuple(render_size)
-        if len(sizes) != 2:
-            raise ValueError(f"render_size must be an int or (height, width), got {render_size!r}")
-        self._render_size = tuple(validation.image_size("render_size", v) for v in sizes)
+        self._obs_key = (camera, image_size, image_size, fast_render)
+        self._render_size = validation.render_size(render_size)
 
         self.observation_space = gymnasium.spaces.Box(0, 255, (image_size, image_size, 3), np.uint8)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (4,), np.float32)
@@ -181,8 +187,19 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         truncated = self._sim_step >= self.horizon
         return self._observe(), reward, False, truncated, self._info(totals, state)
 
+    @property
+    def elapsed_sim_steps(self) -> int:
+        """Simulator steps taken in the current episode (0 before the first reset)."""
+        return self._sim_step or 0
+
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
+        """A (H, W, 3) uint8 frame at ``render_size`` (``render_mode='rgb_array'``); without a render mode,
+        a warning and ``None``, as Gymnasium's own envs do."""
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() called without a render mode: make the env with render_mode='rgb_array' "
+                "(e.g. gymnasium.make(..., render_mode='rgb_array')); returning None"
+            )
             return None
         height, width = self._render_size
         return self._renderer(self.camera, height, width, fast=False).render(self.data)
@@ -199,6 +216,10 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()
+
+    def __getstate__(self) -> dict[str, Any]:
+        # Renderers hold GL contexts, which cannot be copied: a copy (copy.deepcopy, pickle) makes its own.
+        return {**self.__dict__, "_renderers": {}}
 
     # ----- simulation ------------------------------------------------------------------------------
     def state(self) -> SceneState:

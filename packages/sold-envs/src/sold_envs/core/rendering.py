@@ -9,15 +9,21 @@ and sizes the off-screen framebuffer to the image, which keeps the per-frame cos
 from __future__ import annotations
 
 import atexit
+import ctypes
+import os
 import weakref
 
 import mujoco
 import numpy as np
 
-from sold_envs._gl import gl_failure_help
+from sold_envs import _gl
 
 _LIVE: weakref.WeakSet[Renderer] = weakref.WeakSet()
 _ATEXIT_REGISTERED = False
+
+
+class ForkedRenderingError(RuntimeError):
+    """Rendering was asked for in a process forked after its parent had created an OpenGL context."""
 
 
 def live_renderers() -> int:
@@ -28,6 +34,15 @@ def live_renderers() -> int:
 def _close_all() -> None:
     for renderer in list(_LIVE):
         renderer.close()
+
+
+def _orphan_inherited() -> None:
+    """In a forked child: give up the renderers copied from the parent without touching their GL state."""
+    for renderer in list(_LIVE):
+        renderer._orphan()
+
+
+os.register_at_fork(after_in_child=_orphan_inherited)
 
 
 class Renderer:
@@ -61,7 +76,9 @@ class Renderer:
         flip: bool = False,
     ) -> None:
         global _ATEXIT_REGISTERED
-        self.closed = True
+        self.closed, self.orphaned = True, False
+        if _gl.FORKED_AFTER_GL:
+            raise ForkedRenderingError(_gl.fork_failure_help())
         cam_id = camera if isinstance(camera, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         if not 0 <= cam_id < model.ncam:
             raise ValueError(f"unknown camera {camera!r}")
@@ -81,9 +98,10 @@ class Renderer:
             self._gl.make_current()
             self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50.value)
         except Exception as error:  # mujoco.FatalError, or the GL backend's own error types
-            raise RuntimeError(gl_failure_help()) from error
+            raise RuntimeError(_gl.gl_failure_help()) from error
         finally:
             vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples, vis.quality.shadowsize = saved
+        _gl.GL_CONTEXT_CREATED = True
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
         self.closed = False
         _LIVE.add(self)
@@ -110,6 +128,8 @@ class Renderer:
         self._buffer = np.empty((self.height, self.width, 3), dtype=np.uint8)
 
     def _draw(self, data: mujoco.MjData) -> np.ndarray:
+        if self.orphaned:
+            raise ForkedRenderingError(_gl.fork_failure_help())
         if self.closed:
             raise RuntimeError("render called after close()")
         mujoco.mjv_updateScene(
@@ -144,8 +164,8 @@ class Renderer:
         return types[segid], ids[segid]
 
     def close(self) -> None:
-        """Free the GL resources; safe to call twice."""
-        if self.closed:
+        """Free the GL resources; safe to call twice, and on an object whose construction failed."""
+        if getattr(self, "closed", True):
             return
         self.closed = True
         try:
@@ -156,6 +176,25 @@ class Renderer:
             pass
         self._con = None
         self._gl = None
+
+    def _orphan(self) -> None:
+        """Drop this renderer in a forked child. Its GL context and MjrContext belong to the parent's driver
+        state: freeing them there can block forever, so they are leaked on purpose (one extra reference each,
+        never released, so not even interpreter shutdown runs their destructors)."""
+        if getattr(self, "closed", True):
+            return
+        for resource in (self._gl, self._con):
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(resource))
+        self._gl = self._con = None
+        self.closed, self.orphaned = True, True
+
+    def __deepcopy__(self, memo: dict) -> Renderer:
+        # A GL context cannot be copied; refusing here keeps deepcopy from leaving a half-built Renderer.
+        # The envs leave their renderers out of copies and build new ones on demand.
+        raise TypeError("a Renderer owns a GL context and cannot be copied; make a new one")
+
+    def __reduce_ex__(self, protocol: object) -> object:
+        raise TypeError("a Renderer owns a GL context and cannot be pickled; make a new one")
 
     def __del__(self) -> None:
         self.close()

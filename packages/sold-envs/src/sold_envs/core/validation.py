@@ -30,6 +30,37 @@ def check_choice(name: str, value: object, choices: Sequence[object]) -> None:
         raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
 
 
+def render_mode(value: object, modes: Sequence[str]) -> str | None:
+    """``None`` or one of ``modes``; 'human' is refused when the env is made, not at the first reset."""
+    if value == "human":
+        raise ValueError(
+            "render_mode='human' is not supported: these envs render off-screen (headless EGL). Use "
+            "render_mode='rgb_array' and show the frames of env.render() yourself"
+        )
+    check_choice("render_mode", value, [None, *modes])
+    return value  # type: ignore[return-value]
+
+
+def flag(name: str, value: object) -> bool:
+    """A bool (Python or NumPy): ``bool("no")`` is True, so anything else is refused."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def render_size(value: object) -> tuple[int, int]:
+    """The ``render()`` frame size of every SOLD env: an int (square) or (height, width)."""
+    sizes = (value, value) if isinstance(value, (int, np.integer)) else value
+    if not isinstance(sizes, (tuple, list, np.ndarray)) or len(sizes) != 2:
+        raise ValueError(f"render_size must be an int or (height, width), got {value!r}")
+    height, width = (image_size("render_size", v) for v in sizes)
+    return height, width
+
+
+class LockedKwargError(ValueError):
+    """A kwarg that defines a registered id was given another value (results keyed by id would be wrong)."""
+
+
 def action_repeat(value: object, horizon: int) -> int:
     """A positive int that divides the episode's ``horizon`` (in simulator steps)."""
     if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1 or horizon % value:
@@ -65,11 +96,15 @@ def distractor_range(value: object, allowed: tuple[int, int], task: str) -> tupl
 
 
 def check_action(action: object, shape: tuple[int, ...]) -> np.ndarray:
-    """Return ``action`` as a float64 array clipped to [-1, 1]; reject wrong shapes and NaN/inf."""
+    """Return ``action`` as a float64 array clipped to [-1, 1]; reject wrong shapes, NaN/inf and anything
+    that is not real numbers (bools, complex numbers, strings, objects)."""
     try:
-        array = np.asarray(action, dtype=np.float64)
+        array = np.asarray(action)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"action must be numeric with shape {shape}, got {action!r}") from error
+        raise ValueError(f"action must be real numeric with shape {shape}, got {action!r}") from error
+    if array.dtype.kind not in "iuf":  # signed, unsigned int, float
+        raise ValueError(f"action must be real numeric (float or int) with shape {shape}, got dtype {array.dtype}")
+    array = array.astype(np.float64)
     if array.shape != shape:
         raise ValueError(f"action must have shape {shape}, got shape {array.shape}")
     if not np.all(np.isfinite(array)):

@@ -173,10 +173,47 @@ class RandomPolicy:
         return self.action_space.sample()
 
 
+class MetaWorldPolicy(ScriptedPolicy):
+    """Meta-World's own scripted policy for the task, run on ``info['state']`` (its 39-dim state)."""
+
+    def __init__(self, task: str) -> None:
+        from metaworld.policies import ENV_POLICY_MAP
+
+        if task not in ENV_POLICY_MAP:
+            raise ValueError(f"Meta-World ships no scripted policy for {task!r}")
+        self._policy = ENV_POLICY_MAP[task]()
+
+    def __call__(self, info: Mapping[str, Any]) -> np.ndarray:
+        action = self._policy.get_action(np.asarray(info["state"]))
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+_FAMILY_POLICIES = {"reach": ReachPolicy, "push": PushPolicy, "pick": PickPolicy}
+
+
+def has_scripted_policy(env: gymnasium.Env) -> bool:
+    """Whether ``scripted_policy(env)`` has one: the eight tasks and Meta-World do, dm_control does not."""
+    inner = env.unwrapped
+    return getattr(inner, "family", None) in _FAMILY_POLICIES or _metaworld_task(inner) is not None
+
+
+def _metaworld_task(inner: gymnasium.Env) -> str | None:
+    from sold_envs.suites.metaworld import MetaWorldEnv
+
+    return inner.task if isinstance(inner, MetaWorldEnv) else None
+
+
 def scripted_policy(env: gymnasium.Env) -> ScriptedPolicy:
-    """The oracle policy for ``env``'s task family."""
-    family = getattr(env.unwrapped, "family", None)
-    policies = {"reach": ReachPolicy, "push": PushPolicy, "pick": PickPolicy}
-    if family not in policies:
-        raise ValueError(f"no scripted policy for {env.unwrapped!r}: family {family!r} is not one of {list(policies)}")
-    return policies[family]()
+    """The oracle policy for ``env``: its task family's (the eight tasks) or Meta-World's shipped one."""
+    inner = env.unwrapped
+    family = getattr(inner, "family", None)
+    if family in _FAMILY_POLICIES:
+        return _FAMILY_POLICIES[family]()
+    task = _metaworld_task(inner)
+    if task is not None:
+        return MetaWorldPolicy(task)
+    name = inner.spec.id if inner.spec is not None else type(inner).__name__
+    raise ValueError(
+        f"no scripted policy for {name}: the eight SOLD tasks and Meta-World have one, dm_control has none "
+        "(use the random policy)"
+    )

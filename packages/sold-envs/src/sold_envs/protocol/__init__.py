@@ -20,6 +20,7 @@ from sold_envs.protocol.schema import (
     RunInfo,
     SchemaError,
     eval_episode_seed,
+    eval_index,
     final_scores,
     read_run,
 )
@@ -51,6 +52,7 @@ __all__ = [
     "config_sha256",
     "cpu_description",
     "eval_episode_seed",
+    "eval_index",
     "final_scores",
     "git_sha",
     "now",

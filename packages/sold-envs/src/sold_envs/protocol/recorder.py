@@ -16,9 +16,18 @@ def action_repeat_of(env: gymnasium.Env) -> int:
     return int(getattr(env.unwrapped, "action_repeat", 1))
 
 
+def _elapsed_sim_steps(env: gymnasium.Env) -> int | None:
+    """The simulator steps of the current episode, where the env counts them (every SOLD env does)."""
+    value = getattr(env.unwrapped, "elapsed_sim_steps", None)
+    return None if value is None else int(value)
+
+
 class EpisodeRecorder(gymnasium.Wrapper):
     """Counts simulator steps and writes one ``EpisodeRecord`` per finished episode.
 
+    Each step counts the simulator steps it actually took: the change of the env's ``elapsed_sim_steps``
+    (every SOLD env has it), so an episode that ends inside an action repeat (a dm_control termination)
+    counts only the steps simulated; envs without the counter count ``action_repeat`` per step.
     ``env_steps`` is this env's own simulator steps x ``num_envs``: with ``num_envs`` copies stepping in
     lockstep (a vector env), that is the run's total. ``success_final`` is ``info['success']`` at the last
     agent step, ``success_any`` at any agent step; both are ``None`` for envs without a success signal.
@@ -56,9 +65,13 @@ class EpisodeRecorder(gymnasium.Wrapper):
         return self.env.reset(**kwargs)
 
     def step(self, action):
+        before = _elapsed_sim_steps(self.env)
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._own_steps += self.action_repeat
-        self._length += self.action_repeat
+        after = _elapsed_sim_steps(self.env)
+        taken = after - before if before is not None and after is not None and after >= before else None
+        taken = self.action_repeat if taken is None else taken
+        self._own_steps += taken
+        self._length += taken
         self._return += float(reward)
         if "success" in info:
             self._success_final = bool(info["success"])

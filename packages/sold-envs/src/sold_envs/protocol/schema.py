@@ -31,6 +31,18 @@ def eval_episode_seed(eval_index: int, episode: int) -> int:
     return EVAL_SEED_BASE + 1_000 * eval_index + episode
 
 
+def eval_index(env_steps: int, every_env_steps: int = EVAL_EVERY_ENV_STEPS) -> int:
+    """The evaluation index of an evaluation taken after ``env_steps`` simulator steps.
+
+    ``ceil(env_steps / every_env_steps)``: the evaluation at step 0 is index 0, the one at ``k x every`` is
+    index ``k``, and a final evaluation at a budget off the grid (1,000,000 = 333 x 3,000 + 1,000) gets the
+    next index (334) in every method, never the index of the grid point before it.
+    """
+    if env_steps < 0 or every_env_steps < 1:
+        raise ValueError(f"env_steps must be >= 0 and every_env_steps >= 1, got {env_steps}, {every_env_steps}")
+    return -(-env_steps // every_env_steps)
+
+
 RUN_FILE, EPISODES_FILE, EVALS_FILE = "run.json", "episodes.jsonl", "evals.jsonl"
 
 

@@ -24,7 +24,12 @@ def missing_extra(package: str, extra: str) -> gymnasium.error.DependencyNotInst
 
 
 class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
-    """Base class; subclasses set ``model``/``data`` and implement the ``_inner_*`` hooks."""
+    """Base class; subclasses set ``model``/``data`` and implement the ``_inner_*`` hooks.
+
+    ``render_size`` follows the tasks' convention: an int or (height, width). ``render()`` without a render
+    mode warns and returns None; ``render_mode='human'`` is refused. ``elapsed_sim_steps`` counts the
+    simulator steps of the current episode, also when it ends inside an action repeat.
+    """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
     model: mujoco.MjModel
@@ -38,13 +43,13 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         action_repeat: int,
         image_size: int,
         render_mode: str | None,
-        render_size: int,
+        render_size: int | tuple[int, int],
     ) -> None:
         super().__init__()
-        validation.check_choice("render_mode", render_mode, [None, "rgb_array"])
+        validation.render_mode(render_mode, self.metadata["render_modes"])
         self.action_repeat = validation.action_repeat(action_repeat, horizon)
         image_size = validation.image_size("image_size", image_size)
-        render_size = validation.image_size("render_size", render_size)
+        render_size = validation.render_size(render_size)
         self.horizon = int(horizon)  # simulator steps
         self.max_episode_steps = self.horizon // self.action_repeat
         self.render_mode = render_mode
@@ -52,9 +57,10 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / (control_dt * self.action_repeat)}
         self.observation_space = gymnasium.spaces.Box(0, 255, (image_size, image_size, 3), np.uint8)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (action_dim,), np.float32)
-        self._renderers: dict[int, Renderer] = {}
+        self._renderers: dict[tuple[int, int], Renderer] = {}
         self._closed = False
-        self._sim_step: int | None = None
+        self._sim_step: int | None = None  # None until the first reset; the horizon once terminated
+        self._elapsed = 0  # simulator steps actually taken in this episode
 
     # ----- hooks -----------------------------------------------------------------------------------
     def _inner_reset(self) -> dict[str, Any]:
@@ -69,8 +75,13 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         """The info of the last simulator step (built once per agent step)."""
         raise NotImplementedError
 
-    def _new_renderer(self, size: int) -> Renderer:
+    def _new_renderer(self, height: int, width: int) -> Renderer:
         raise NotImplementedError
+
+    @property
+    def elapsed_sim_steps(self) -> int:
+        """Simulator steps taken in the current episode (0 before the first reset)."""
+        return self._elapsed
 
     # ----- Gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -78,8 +89,8 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; this env takes none")
         info = self._inner_reset()
-        self._sim_step = 0
-        return self._frame(self.image_size), info
+        self._sim_step = self._elapsed = 0
+        return self._frame(self.image_size, self.image_size), info
 
     def step(self, action):
         validation.check_can_step(self._sim_step, self.horizon, self.max_episode_steps)
@@ -89,14 +100,22 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             reward, terminated = self._inner_step(action)
             total += reward
             self._sim_step += 1
+            self._elapsed += 1
             if terminated:
                 self._sim_step = self.horizon  # no step after a termination either
                 break
         truncated = not terminated and self._sim_step >= self.horizon
-        return self._frame(self.image_size), total, terminated, truncated, self._step_info()
+        return self._frame(self.image_size, self.image_size), total, terminated, truncated, self._step_info()
 
     def render(self) -> np.ndarray | None:
-        return self._frame(self.render_size) if self.render_mode == "rgb_array" else None
+        """A (H, W, 3) uint8 frame at ``render_size``; without a render mode a warning and None (Gymnasium's
+        convention)."""
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() called without a render mode: make the env with render_mode='rgb_array'; returning None"
+            )
+            return None
+        return self._frame(*self.render_size)
 
     def close(self) -> None:
         self._closed = True
@@ -104,8 +123,13 @@ class PixelSuiteEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             renderer.close()
         self._renderers.clear()
 
-    def _frame(self, size: int) -> np.ndarray:
+    def __getstate__(self) -> dict[str, Any]:
+        # Renderers hold GL contexts, which cannot be copied: a copy makes its own.
+        return {**self.__dict__, "_renderers": {}}
+
+    def _frame(self, height: int, width: int) -> np.ndarray:
         validation.check_open(self._closed)
-        if size not in self._renderers:
-            self._renderers[size] = self._new_renderer(size)
-        return self._renderers[size].render(self.data)
+        key = (height, width)
+        if key not in self._renderers:
+            self._renderers[key] = self._new_renderer(height, width)
+        return self._renderers[key].render(self.data)

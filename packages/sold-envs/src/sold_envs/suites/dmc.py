@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import types
 import warnings
 from typing import Any
 
@@ -11,6 +12,33 @@ from sold_envs.core.rendering import Renderer
 from sold_envs.suites.base import PixelSuiteEnv, missing_extra
 
 EPISODE_SIM_STEPS = 1000  # W2: 1000 simulator (control) steps, 500 agent steps at action repeat 2
+
+
+class _NumpyWithIn1d(types.ModuleType):
+    """NumPy as seen by dm_control's quadruped module: numpy itself plus ``in1d``, which NumPy 2.4 removed."""
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(np, name)
+
+    @staticmethod
+    def in1d(ar1: Any, ar2: Any, assume_unique: bool = False, invert: bool = False) -> np.ndarray:
+        # NumPy's documented replacement: isin on the flattened first argument.
+        return np.isin(np.ravel(ar1), ar2, assume_unique=assume_unique, invert=invert)
+
+
+def quadruped_numpy_shim() -> None:
+    """Let dm-control 1.0.28's quadruped run under NumPy >= 2.4 (the pinned 2.4.6).
+
+    Its ``Physics._get_sensor_names`` calls ``np.in1d``, removed in NumPy 2.4, so ``reset`` raised
+    AttributeError. dm-control 1.0.28 is the newest release that co-installs with Meta-World's MuJoCo 3.3.0
+    (envs.md §9.1), so the fix is narrow instead: only the quadruped module's ``np`` name is replaced, by a
+    view of NumPy that adds ``in1d``; NumPy itself and every other module are untouched. A no-op where
+    NumPy still has ``in1d``.
+    """
+    from dm_control.suite import quadruped
+
+    if not hasattr(np, "in1d") and not hasattr(quadruped.np, "in1d"):
+        quadruped.np = _NumpyWithIn1d("numpy")
 
 
 class DMCEnv(PixelSuiteEnv):
@@ -26,8 +54,13 @@ class DMCEnv(PixelSuiteEnv):
     Args:
         domain, task: a dm_control suite task, e.g. ``'cartpole', 'balance'``.
         action_repeat: control steps per agent step (default 2).
-        image_size: observation size; ``render_size``: ``render()`` size (``render_mode='rgb_array'``).
+        image_size: observation size; ``render_size``: ``render()`` size, an int or (height, width)
+            (``render_mode='rgb_array'``).
         camera: camera id; default 0, or 2 for quadruped.
+
+    The named ids (``SOLD/DMC-CartpoleBalance-v0``, ``SOLD/DMC-FingerSpin-v0``) fix ``domain`` and
+    ``task``; any other task goes through ``SOLD/DMC-v0``. Quadruped runs through a small NumPy shim
+    (``quadruped_numpy_shim``): dm-control 1.0.28 calls ``np.in1d``, which NumPy 2.4 removed.
     """
 
     def __init__(
@@ -38,7 +71,7 @@ class DMCEnv(PixelSuiteEnv):
         image_size: int = 64,
         camera: int | None = None,
         render_mode: str | None = None,
-        render_size: int = 256,
+        render_size: int | tuple[int, int] = 256,
     ) -> None:
         try:
             from dm_control import suite
@@ -46,9 +79,12 @@ class DMCEnv(PixelSuiteEnv):
             raise missing_extra("dm_control", "dmc") from error
         if (domain, task) not in suite.ALL_TASKS:
             raise ValueError(
-                f"unknown dm_control task domain={domain!r}, task={task!r}; "
-                f"e.g. {', '.join(f'{d}/{t}' for d, t in suite.ALL_TASKS[:6])}, ..."
+                f"unknown dm_control task domain={domain!r}, task={task!r}: SOLD/DMC-v0 takes both, e.g. "
+                f"gymnasium.make('SOLD/DMC-v0', domain='walker', task='walk'); the tasks: "
+                f"{', '.join(f'{d}/{t}' for d, t in suite.ALL_TASKS[:6])}, ... (dm_control.suite.ALL_TASKS)"
             )
+        if domain == "quadruped":
+            quadruped_numpy_shim()
         # Our own truncation counts the episode; the suite's time limit is switched off.
         self._env = suite.load(domain, task, task_kwargs={"random": 0, "time_limit": float("inf")})
         spec = self._env.action_spec()
@@ -69,8 +105,8 @@ class DMCEnv(PixelSuiteEnv):
             render_size=render_size,
         )
 
-    def _new_renderer(self, size: int) -> Renderer:
-        return Renderer(self.model, size, size, self.camera, msaa_samples=None)  # as shipped
+    def _new_renderer(self, height: int, width: int) -> Renderer:
+        return Renderer(self.model, height, width, self.camera, msaa_samples=None)  # as shipped
 
     def _inner_reset(self) -> dict[str, Any]:
         # W6: the task's RandomState comes from our generator, so reset(seed=s) gives the same episode.

@@ -30,11 +30,15 @@ class MetaWorldEnv(PixelSuiteEnv):
     Render quality: ``'fast'`` (default) turns shadows, MSAA, reflections and the skybox off;
     ``'stock'`` renders as Meta-World ships.
 
+    The named ids (``SOLD/MW-ButtonPress-v0``, ``SOLD/MW-Hammer-v0``) fix ``task``; any other task goes
+    through ``SOLD/MW-v0``.
+
     Args:
         task: a Meta-World v3 task name, e.g. ``'button-press-v3'``.
-        action_repeat, image_size, render_mode, render_size: as for every suite env.
-        camera: a camera name (default ``'corner4'``); ``flip`` flips frames vertically (default True:
-            Meta-World's corner cameras are upside down in image order).
+        action_repeat, image_size, render_mode, render_size: as for every suite env (``render_size``: an
+            int or (height, width)).
+        camera: a camera name (default ``'corner4'``); ``flip`` (a bool) flips frames vertically (default
+            True: Meta-World's corner cameras are upside down in image order).
         render_quality: ``'fast'`` or ``'stock'``.
         variations_seed: seed of the 50 task variations (``metaworld.MT1(task, seed)``).
     """
@@ -48,7 +52,7 @@ class MetaWorldEnv(PixelSuiteEnv):
         flip: bool = True,
         render_quality: str = "fast",
         render_mode: str | None = None,
-        render_size: int = 256,
+        render_size: int | tuple[int, int] = 256,
         variations_seed: int = 0,
     ) -> None:
         try:
@@ -56,8 +60,13 @@ class MetaWorldEnv(PixelSuiteEnv):
         except ImportError as error:
             raise missing_extra("metaworld", "metaworld") from error
         if task not in metaworld.MT1.ENV_NAMES:
-            raise ValueError(f"unknown Meta-World task {task!r}; e.g. {', '.join(metaworld.MT1.ENV_NAMES[:5])}, ...")
+            raise ValueError(
+                f"unknown Meta-World task {task!r}: SOLD/MW-v0 takes one, e.g. gymnasium.make('SOLD/MW-v0', "
+                f"task='drawer-open-v3'); the tasks: {', '.join(metaworld.MT1.ENV_NAMES[:5])}, ... "
+                "(metaworld.MT1.ENV_NAMES)"
+            )
         validation.check_choice("render_quality", render_quality, RENDER_QUALITIES)
+        flip = validation.flag("flip", flip)
         benchmark = metaworld.MT1(task, seed=variations_seed)
         self._tasks = benchmark.train_tasks
         self._env = benchmark.train_classes[task]()
@@ -65,7 +74,7 @@ class MetaWorldEnv(PixelSuiteEnv):
         self.model, self.data = self._env.model, self._env.data
         cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
         validation.check_choice("camera", camera, cameras)
-        self.task, self.camera, self.flip, self.render_quality = task, camera, bool(flip), render_quality
+        self.task, self.camera, self.flip, self.render_quality = task, camera, flip, render_quality
         self.variation: int | None = None
         super().__init__(
             action_dim=4,
@@ -77,19 +86,19 @@ class MetaWorldEnv(PixelSuiteEnv):
             render_size=render_size,
         )
 
-    def _new_renderer(self, size: int) -> Renderer:
+    def _new_renderer(self, height: int, width: int) -> Renderer:
         if self.render_quality == "fast":
             return Renderer(
                 self.model,
-                size,
-                size,
+                height,
+                width,
                 self.camera,
                 msaa_samples=0,
                 shadow_size=0,
                 scene_flags=FAST_FLAGS,
                 flip=self.flip,
             )
-        return Renderer(self.model, size, size, self.camera, msaa_samples=None, flip=self.flip)
+        return Renderer(self.model, height, width, self.camera, msaa_samples=None, flip=self.flip)
 
     def _inner_reset(self) -> dict[str, Any]:
         self.variation = int(self.np_random.integers(len(self._tasks)))

@@ -32,6 +32,11 @@ class TaskSpec:
     def kwargs(self) -> dict[str, Any]:
         return {"target": self.target}
 
+    @property
+    def locked(self) -> dict[str, Any]:
+        """The kwargs that define this id: ``gymnasium.make`` refuses other values for them."""
+        return {"family": self.family, "target": self.target}
+
 
 TASKS: tuple[TaskSpec, ...] = (
     TaskSpec(
