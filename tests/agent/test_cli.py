@@ -103,5 +103,8 @@ def test_cuda_without_a_gpu_is_an_error_not_a_fallback(tiny_data, tmp_path):
 def test_train_and_evaluate_commands_are_wired(tmp_path):
     done = sold_agent("train", "--help")
     assert done.returncode == 0 and "--savi" in done.stdout and "--resume" in done.stdout
+    assert "--cnn" in done.stdout and "--from-scratch" in done.stdout  # the w/o-OCE variants
+    done = sold_agent("pretrain", "--help")
+    assert done.returncode == 0 and "--autoencoder" in done.stdout and "{savi,cnn}" in done.stdout
     done = sold_agent("evaluate", str(tmp_path / "nothing"))
     assert done.returncode != 0 and "no checkpoint at" in done.stderr

@@ -210,3 +210,75 @@ def test_curricula_that_cannot_run_are_refused():
         PretrainConfig(seq_len=8, warmup_steps=10, schedule_steps=1_000, curriculum=((0, 2, 4), (1_000, 8, 4)))
     with pytest.raises(ValueError, match="longer than seq_len"):
         PretrainConfig(seq_len=8, curriculum=((0, 16, 4), (10, 8, 4)))
+
+
+def with_curriculum(name):
+    """The debug preset with a two-stage window curriculum (2 frames × 4, then 3 frames × 2 from step 3)."""
+    import dataclasses
+
+    chosen = preset(name)
+    curriculum = ((0, 2, 4), (3, 3, 2))
+    return dataclasses.replace(chosen, pretrain=dataclasses.replace(chosen.pretrain, curriculum=curriculum))
+
+
+def test_the_cnn_autoencoder_pretrains_with_savis_recipe_and_learns(tiny_data, tmp_path, monkeypatch):
+    """`pretrain --autoencoder cnn` (agent.md §13.2, last bullet): SAVi's windows, curriculum, schedule and
+    cadence; reconstruction loss instead of FG-ARI; a checkpoint that names its autoencoder."""
+    from sold_agent.train import pretrain as pretrain_module
+    from sold_agent.train.pretrain_target import autoencoder_of, load_pretrained
+
+    monkeypatch.setattr(pretrain_module, "preset", with_curriculum)
+    drawn = {"savi": [], "cnn": []}
+    real_sample = EpisodeDataset.sample
+    for name in drawn:
+
+        def recording(self, batch, seq_len, generator, name=name):
+            windows = real_sample(self, batch, seq_len, generator)
+            drawn[name].append(windows)
+            return windows
+
+        monkeypatch.setattr(EpisodeDataset, "sample", recording)
+        run = debug_run(tiny_data, tmp_path / name, autoencoder=name, log_every=1, checkpoint_every=6)
+        result = pretrain(run)
+    assert [w.shape[:2] for w in drawn["cnn"]] == [(4, 2)] * 3 + [(2, 3)] * 3  # the curriculum
+    assert all(torch.equal(a, b) for a, b in zip(drawn["savi"], drawn["cnn"], strict=True))  # the same windows
+    assert set(result) == {"val/reconstruction_loss"}  # one latent per frame: no masks, no FG-ARI
+    savi_log, cnn_log = read_metrics(tmp_path / "savi"), read_metrics(tmp_path / "cnn")
+    keys = ("step", "train/lr", "train/seq_len")
+    assert [[r.get(k) for k in keys] for r in cnn_log] == [[r.get(k) for k in keys] for r in savi_log]
+    assert [r["step"] for r in cnn_log if "val/reconstruction_loss" in r] == [3, 6]
+    losses = [r["train/reconstruction_loss"] for r in cnn_log if "train/reconstruction_loss" in r]
+    assert losses[-1] < 0.8 * losses[0], losses  # it learns within six steps
+    config = json.loads((tmp_path / "cnn" / "config.json").read_text())
+    assert config["autoencoder"] == "cnn" and config["cnn"]["latent"] == 512 and "savi" not in config
+    assert (tmp_path / "cnn" / "images" / "step_0000006.png").exists()
+    state = load_checkpoint(tmp_path / "cnn" / "checkpoints" / "latest.pt")
+    assert (
+        state["step"] == 6
+        and autoencoder_of(state) == "cnn"
+        and (tmp_path / "cnn" / "checkpoints" / "best.pt").exists()
+    )
+    assert state["extra"]["data"] == {
+        "env_id": "SOLD/ReachSpecific-v0",
+        "env_kwargs": {},
+        "episode_steps": 8,
+        "train_episodes": 6,
+    }
+    model, _ = load_pretrained(tmp_path / "cnn" / "checkpoints" / "latest.pt", "cnn")
+    for name, tensor in model.state_dict().items():  # BatchNorm running statistics included
+        assert torch.equal(tensor, state["model"][name]), name
+    with pytest.raises(CheckpointError, match=r"holds a pre-trained SAVi.*--autoencoder cnn"):
+        load_pretrained(tmp_path / "savi" / "checkpoints" / "latest.pt", "cnn")
+    with pytest.raises(CheckpointError, match=r"holds a pre-trained CNN autoencoder.*--savi PATH"):
+        load_savi(tmp_path / "cnn" / "checkpoints" / "latest.pt")
+
+
+def test_a_cnn_pretraining_resumes_and_is_refused_as_savi(tiny_data, tmp_path):
+    out = tmp_path / "cnn"
+    pretrain(debug_run(tiny_data, out, autoencoder="cnn", steps=2))
+    with pytest.raises(CheckpointError, match=r"pre-trains the CNN autoencoder.*resume it with --autoencoder cnn"):
+        pretrain(debug_run(tiny_data, out, steps=3, resume=True))
+    pretrain(debug_run(tiny_data, out, autoencoder="cnn", steps=3, resume=True))
+    assert load_checkpoint(out / "checkpoints" / "latest.pt")["step"] == 3
+    with pytest.raises(ValueError, match="SAVi options"):
+        pretrain(debug_run(tiny_data, tmp_path / "micro", autoencoder="cnn", micro_batch=2))

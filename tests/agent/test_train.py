@@ -179,15 +179,107 @@ def test_an_update_with_chunked_decoding_matches_one_pass():
 
 
 def test_wo_oce_smoke_run_writes_the_same_results_schema(tmp_path):
-    """The w/o-OCE ablation (B3, `--autoencoder cnn`) writes a results folder the shared reader accepts."""
+    """The w/o-OCE ablation (B3, `--autoencoder cnn --from-scratch`: the CNN trained online from its
+    initialisation) writes a results folder the shared reader accepts."""
     from sold_envs.protocol import read_run
 
     out = tmp_path / "wo-oce"
-    train(run(out, None, autoencoder="cnn", steps=50))  # one update round: the CNN agent has 28M parameters
+    train(run(out, None, autoencoder="cnn", from_scratch=True, steps=50))  # one update round: 28M parameters
     result = read_run(out)
     assert result.info.method == "sold-wo-oce" and result.info.preset == "debug"
     assert result.info.config["learn"]["autoencoder"] == "cnn" and result.info.pretrain_env_steps == 0
+    assert result.info.config["autoencoder_init"] == "scratch" and result.info.config["cnn_checkpoint"] is None
     assert [e.env_steps for e in result.evals] == [0, 100] and len(result.episodes) == 2
+    assert not (out / "pretrain").exists()
+
+
+@pytest.fixture(scope="module")
+def debug_cnn(tiny_data, tmp_path_factory):
+    """A CNN autoencoder pre-trained for 2 steps by `sold-agent pretrain --autoencoder cnn`."""
+    out = tmp_path_factory.mktemp("cnn") / "run"
+    pretrain(
+        PretrainRun(
+            data=tiny_data,
+            out=out,
+            steps=2,
+            preset="debug",
+            autoencoder="cnn",
+            device="cpu",
+            tensorboard=False,
+            val_episodes=2,
+            progress=False,
+        )
+    )
+    return out / "checkpoints" / "latest.pt"
+
+
+def test_wo_oce_starts_from_the_pretrained_cnn(debug_cnn, tmp_path):
+    """`train --autoencoder cnn --cnn PATH`: the agent's autoencoder is the checkpoint's, exactly, and run.json
+    says so (autoencoder_init, the checkpoint, the simulator steps behind its data)."""
+    from sold_agent.train.loop import OnlineLoop
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "pretrained"
+    loop = OnlineLoop(run(out, None, autoencoder="cnn", cnn=debug_cnn, steps=50))
+    try:
+        saved = load_checkpoint(debug_cnn)["model"]
+        loaded = loop.agent.autoencoder.state_dict()
+        assert loaded.keys() == saved.keys()
+        for name, tensor in loaded.items():  # weights and BatchNorm running statistics
+            assert torch.equal(tensor, saved[name]), name
+    finally:
+        loop.close()
+    info = read_run(out).info
+    assert info.method == "sold-wo-oce" and info.config["autoencoder_init"] == "pretrained"
+    assert info.config["cnn_checkpoint"].endswith("checkpoints/latest.pt") and info.config["savi_checkpoint"] is None
+    assert info.pretrain_env_steps == 6 * 8 * 2  # the tiny data's 6 train episodes of 8 agent steps, repeat 2
+
+
+def test_a_checkpoint_of_the_other_autoencoder_is_refused(debug_savi, debug_cnn, tmp_path):
+    with pytest.raises(CheckpointError, match=r"holds a pre-trained SAVi, but this run's autoencoder is the CNN"):
+        train(run(tmp_path / "a", None, autoencoder="cnn", cnn=debug_savi))
+    with pytest.raises(CheckpointError, match=r"holds a pre-trained CNN autoencoder \(w/o-OCE\), but .* SAVi"):
+        train(run(tmp_path / "b", debug_cnn))
+    with pytest.raises(ValueError, match="--autoencoder cnn loads a pre-trained CNN autoencoder with --cnn PATH"):
+        train(run(tmp_path / "c", debug_savi, autoencoder="cnn"))
+    with pytest.raises(ValueError, match="pass --autoencoder cnn with it"):
+        train(run(tmp_path / "d", None, cnn=debug_cnn))
+    with pytest.raises(ValueError, match="--from-scratch is an option of --autoencoder cnn"):
+        train(run(tmp_path / "e", None, from_scratch=True))
+    with pytest.raises(ValueError, match="drop --cnn"):
+        train(run(tmp_path / "f", None, autoencoder="cnn", cnn=debug_cnn, from_scratch=True))
+
+
+def test_wo_oce_without_a_checkpoint_pretrains_its_cnn_first(tmp_path):
+    """`train --autoencoder cnn` alone does what SOLD does without --savi: collect, pre-train the CNN with
+    `sold-agent pretrain`'s recipe, then train; the method stays sold-wo-oce."""
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "e2e"
+    train(run(out, None, autoencoder="cnn", steps=25, pretrain_episodes=2, pretrain_steps=2))  # no update yet
+    assert (out / "pretrain" / "cnn" / "checkpoints" / "best.pt").exists()
+    assert json.loads((out / "pretrain" / "cnn" / "config.json").read_text())["autoencoder"] == "cnn"
+    result = read_run(out)
+    assert result.info.method == "sold-wo-oce" and result.info.config["autoencoder_init"] == "pretrained"
+    assert result.info.config["cnn_checkpoint"] == "pretrain/cnn/checkpoints/best.pt"
+    assert result.info.pretrain_env_steps == 2 * 25 * 2 and [e.env_steps for e in result.evals] == [0, 50]
+
+
+def test_a_wo_oce_run_from_before_the_pretrained_cnn_resumes_as_scratch(tmp_path):
+    """Checkpoints of w/o-OCE runs written before autoencoder_init existed were all from scratch."""
+    from sold_agent.train.loop import OnlineLoop
+
+    out = tmp_path / "old"
+    train(run(out, None, autoencoder="cnn", from_scratch=True, steps=25))
+    path = out / "checkpoints" / "latest.pt"
+    state = load_checkpoint(path)
+    state["config"] = {k: v for k, v in state["config"].items() if k not in ("autoencoder_init", "cnn_checkpoint")}
+    save_checkpoint(path, {k: v for k, v in state.items() if k != "format"})
+    with pytest.raises(CheckpointError, match=r"its CNN was scratch: resume with --from-scratch"):
+        train(run(out, None, autoencoder="cnn", steps=50, resume=True))
+    loop = OnlineLoop(run(out, None, autoencoder="cnn", from_scratch=True, steps=50, resume=True))
+    loop.close()
+    assert loop.step == 25 and loop.config["autoencoder_init"] == "scratch"
 
 
 def test_default_run_directories_keep_the_two_methods_apart(tmp_path, monkeypatch):
@@ -278,3 +370,73 @@ def test_the_world_model_burst_runs_once_before_behaviour_learning(tmp_path, mon
     assert calls == list(range(9))  # 2 + 3 at step 50, then 2 and 2
     steps = torch.load(out / "checkpoints" / "latest.pt", weights_only=True)["agent"]["steps"]
     assert steps["dynamics"] == 9 and steps["actor"] == 6 and steps["critic"] == 6
+
+
+def evaluation_indices(monkeypatch) -> list[int]:
+    """Record the index of every evaluation the loop runs, from the reset seed of its first episode."""
+    from sold_agent.train import loop as loop_module
+    from sold_envs.protocol import eval_episode_seed
+
+    indices: list[int] = []
+    real = loop_module.evaluate_policy
+
+    def recording(agent, env, episodes, seed, video):
+        indices.append((seed - eval_episode_seed(0, 0)) // (eval_episode_seed(1, 0) - eval_episode_seed(0, 0)))
+        return real(agent, env, episodes, seed, video)
+
+    monkeypatch.setattr(loop_module, "evaluate_policy", recording)
+    return indices
+
+
+def test_evaluations_are_numbered_by_their_simulator_steps(tmp_path, monkeypatch):
+    """B4 (issue 13, item 4): an evaluation's index is ceil(env_steps / every) (sold_envs.protocol.eval_index),
+    not a count of evaluations, so a final evaluation off the grid and one that waited for an episode
+    boundary get the index every method gives them; an interrupted and resumed run numbers the same."""
+    from sold_agent.train import loop as loop_module
+
+    indices = evaluation_indices(monkeypatch)
+    train(run(tmp_path / "straight", None, autoencoder="state", steps=125))  # off the grid of 100
+    assert indices == [0, 1, 2]  # env steps 0, 200, 250 with every 200: the final one is ceil(250 / 200)
+
+    indices.clear()
+    real = SOLDAgent.train_step
+    calls = {"n": 0}
+
+    def step_then_die(self, window):
+        calls["n"] += 1
+        if calls["n"] == 7:  # at step 125, after the step-100 evaluation and checkpoint
+            raise KeyboardInterrupt
+        return real(self, window)
+
+    monkeypatch.setattr(SOLDAgent, "train_step", step_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        train(run(tmp_path / "interrupted", None, autoencoder="state", steps=125))
+    monkeypatch.setattr(SOLDAgent, "train_step", real)
+    train(run(tmp_path / "interrupted", None, autoencoder="state", steps=125, resume=True))
+    assert indices == [0, 1, 2]
+
+    def every_60(name, autoencoder="savi"):  # not a multiple of Reach's 25-step episodes
+        import dataclasses
+
+        chosen = preset(name, autoencoder)
+        return dataclasses.replace(chosen, loop=dataclasses.replace(chosen.loop, eval_every=60))
+
+    monkeypatch.setattr(loop_module, "preset", every_60)
+    indices.clear()
+    train(run(tmp_path / "late", None, autoencoder="state", steps=125))
+    # due at 0, 60, 120 agent steps, run at the episode boundaries 0, 75, 125: env steps 0, 150, 250 with
+    # every 120 -> 0, ceil(1.25) = 2, ceil(2.08) = 3 (a count would say 0, 1, 2)
+    assert indices == [0, 2, 3]
+
+
+def test_the_paper_budget_of_1m_simulator_steps_ends_on_index_334():
+    """B4 at the paper's scale: the paper preset evaluates every 1,500 agent steps (3,000 simulator steps at
+    the suite's repeat of 2); its 999,000-step evaluation is index 333 and the final one at 1,000,000 is 334,
+    the indices the DreamerV3 and TD-MPC2 launchers give (tests/baselines); the loop computes exactly this."""
+    from sold_envs.protocol import eval_index
+
+    every = preset("paper").loop.eval_every * 2
+    assert every == 3_000
+    due = [*range(0, 500_000, preset("paper").loop.eval_every), 500_000]  # agent steps, final included
+    indices = [eval_index(step * 2, every) for step in due]
+    assert indices[-2:] == [333, 334] and indices == sorted(set(indices))

@@ -9,7 +9,8 @@ followed by a checkpoint. Run directory::
     videos/eval_<env_steps>.mp4                          the evaluation episodes
     images/<name>_<env_steps>.png                        visualisations on the first update after an evaluation
     checkpoints/latest.pt                                everything needed to continue, replay buffer included
-    pretrain/                                            data and SAVi run, when no --savi was given
+    pretrain/                                            data and the SAVi (pretrain/savi/) or CNN (pretrain/cnn/)
+                                                         pre-training run, when no checkpoint was given
 """
 
 from __future__ import annotations
@@ -35,15 +36,18 @@ from sold_agent.config import PresetName, preset, resolve_device, to_dict
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
+from sold_agent.train.autoencoder_init import check_autoencoder_flags, load_autoencoder, pretrained_checkpoint
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, restore_rng, rng_state, save_checkpoint
-from sold_agent.train.pretrain import hardware, savi_from_state
+from sold_agent.train.pretrain import hardware
+from sold_agent.train.pretrain_target import data_env_steps
 
 LOGS = ("metrics.jsonl", "episodes.jsonl", "evals.jsonl")
 
 
 @dataclass
 class TrainRun:
-    """Train SOLD online on one env. Without --savi a SAVi is pre-trained first (collect + pretrain)."""
+    """Train SOLD online on one env. Without --savi a SAVi is pre-trained first (collect + pretrain); so is
+    the CNN of --autoencoder cnn without --cnn, unless --from-scratch."""
 
     env: str
     """a registered id, e.g. SOLD/ReachSpecific-v0"""
@@ -57,15 +61,21 @@ class TrainRun:
     savi: Path | None = None
     """a pre-trained SAVi checkpoint (sold-agent pretrain); its model sizes must match the preset"""
     autoencoder: Literal["savi", "cnn", "state"] = "savi"
-    """'cnn': the w/o-OCE ablation's autoencoder (A8), trained online from scratch; 'state': one slot per
-    scene entity from the env's info (R5, the privileged sold-state agent; the eight SOLD tasks only)"""
+    """'cnn': the w/o-OCE ablation's CNN autoencoder (A8), pre-trained like SAVi (--cnn, or collect +
+    pretrain first) and fine-tuned online, or trained online from its initialisation (--from-scratch);
+    'state': one slot per scene entity from the env's info (R5, the privileged sold-state agent; the eight
+    SOLD tasks only)"""
+    cnn: Path | None = None
+    """a pre-trained CNN autoencoder checkpoint (sold-agent pretrain --autoencoder cnn), for --autoencoder cnn"""
+    from_scratch: bool = False
+    """--autoencoder cnn only: no pre-training, the CNN is trained online from its random initialisation"""
     resume: bool = False
     overwrite: bool = False
     """delete a non-empty run directory first"""
     pretrain_episodes: int | None = None
-    """random episodes collected for SAVi pre-training when no --savi is given (default: the preset's)"""
+    """random episodes collected for pre-training when no --savi / --cnn is given (default: the preset's)"""
     pretrain_steps: int | None = None
-    """SAVi pre-training steps when no --savi is given (default: the preset's schedule length)"""
+    """pre-training steps when no --savi / --cnn is given (default: the preset's schedule length)"""
     replay_on_disk: bool = False
     """keep replay observations in a memmap under <out>/replay/ instead of RAM (long runs)"""
     tensorboard: bool = True
@@ -94,61 +104,7 @@ def _run_dir(run: TrainRun) -> Path:
     return out
 
 
-def _load_autoencoder(agent: SOLDAgent, path: Path) -> None:
-    """Load a pre-trained SAVi into the agent; one of another slot count, slot size or image size is refused."""
-    state = load_checkpoint(path)
-    if state.get("kind") != "pretrain":
-        raise CheckpointError(f"{path} is a {state.get('kind')!r} checkpoint, not a SAVi pre-training one")
-    expected = agent.preset.savi
-    for name in ("num_slots", "slot_dim", "image_size"):
-        got = state["config"].get(f"savi.{name}")
-        if got != getattr(expected, name):
-            raise CheckpointError(
-                f"{path}: SAVi {name} {got} does not match the {agent.preset.name} preset's {getattr(expected, name)}"
-            )
-    model = savi_from_state(state)
-    try:
-        agent.autoencoder.load_state_dict(model.state_dict())
-    except RuntimeError as error:
-        raise CheckpointError(f"{path}: the SAVi does not fit the {agent.preset.name} preset ({error})") from error
-
-
-def _pretrain_episodes(run: TrainRun) -> int:
-    if run.pretrain_episodes is None:
-        return preset(run.preset).loop.pretrain_episodes
-    if run.pretrain_episodes < 1:
-        raise ValueError(f"--pretrain-episodes must be >= 1, got {run.pretrain_episodes}")
-    return run.pretrain_episodes
-
-
-def _pretrain_first(run: TrainRun, out: Path, device: str) -> Path:
-    from sold_agent.data.collect import collect
-    from sold_agent.train.pretrain import PretrainRun, pretrain
-
-    data, savi_run = out / "pretrain" / "data", out / "pretrain" / "savi"
-    episodes = _pretrain_episodes(run)
-    print(f"no --savi: collecting {episodes} random episodes and pre-training SAVi in {out / 'pretrain'}")
-    env = envs.make_env(run.env)
-    segmentation = envs.has_segmentation(env)
-    env.close()
-    collect(run.env, episodes, data, segmentation=segmentation, seed=run.seed, progress=run.progress)
-    steps = run.pretrain_steps or preset(run.preset).pretrain.schedule_steps
-    pretrain(
-        PretrainRun(
-            data=data,
-            out=savi_run,
-            steps=steps,
-            preset=run.preset,
-            seed=run.seed,
-            device=device,
-            tensorboard=run.tensorboard,
-            progress=run.progress,
-        )
-    )
-    return savi_run / "checkpoints" / "best.pt"
-
-
-def run_info(run: TrainRun, env: Any, config: dict, device: str):
+def run_info(run: TrainRun, env: Any, config: dict, device: str, pretrain_env_steps: int = 0):
     from sold_agent import __version__
     from sold_envs import __version__ as envs_version
     from sold_envs.protocol import RunInfo, config_sha256, cpu_description, git_sha
@@ -169,8 +125,8 @@ def run_info(run: TrainRun, env: Any, config: dict, device: str):
         sold_envs_version=envs_version,
         preset=run.preset,
         git_sha=git_sha(__file__),
-        # the random episodes behind a SAVi pre-trained by this command (25 agent steps each)
-        pretrain_env_steps=0 if run.savi or run.autoencoder != "savi" else _pretrain_episodes(run) * 25 * repeat,
+        # the simulator steps behind the pre-trained autoencoder's data (baselines.md §5), where known
+        pretrain_env_steps=pretrain_env_steps,
         host=platform.node(),
         device=cpu_description() if device == "cpu" else f"{device} ({torch.cuda.get_device_name(device)})",
         start_time=datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -274,7 +230,21 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
     else:
         # relative to the working directory where it lies below it: no machine's absolute paths in run.json
         config["savi_checkpoint"] = relative_path(run.savi) if run.savi else "pretrain/savi/checkpoints/best.pt"
+    if run.autoencoder == "cnn":
+        # w/o OCE in "the same general framework" as SOLD (baselines.md §4): its CNN pre-trained on random
+        # episodes with SAVi's recipe, or (--from-scratch) trained online from its initialisation
+        config["autoencoder_init"] = "scratch" if run.from_scratch else "pretrained"
+        default = None if run.from_scratch else "pretrain/cnn/checkpoints/best.pt"
+        config["cnn_checkpoint"] = relative_path(run.cnn) if run.cnn else default
     return config
+
+
+def _legacy_config(saved: dict[str, Any]) -> dict[str, Any]:
+    """A checkpoint config as this version writes it: w/o-OCE runs from before the pre-trained CNN were
+    all trained from scratch."""
+    if saved.get("learn", {}).get("autoencoder") == "cnn" and "autoencoder_init" not in saved:
+        return {**saved, "autoencoder_init": "scratch", "cnn_checkpoint": None}
+    return saved
 
 
 class OnlineLoop:
@@ -287,8 +257,7 @@ class OnlineLoop:
 
         if run.steps < 1:
             raise ValueError("--steps must be >= 1")
-        if run.autoencoder == "state" and run.savi is not None:
-            raise ValueError("--savi has no use with --autoencoder state")
+        check_autoencoder_flags(run)
         self.run = run
         chosen = preset(run.preset, run.autoencoder)
         self.learn, self.loop = chosen.learn, chosen.loop
@@ -302,11 +271,13 @@ class OnlineLoop:
         self.agent = agent = SOLDAgent(chosen, action_dim, device)
         agent.attach_env(self.env)  # state slots: refuses envs without a scene state (DMC, Meta-World)
         self.config = _config(run, chosen)
+        self.repeat = int(self.env.unwrapped.action_repeat)
+        pretrain_env_steps = 0  # where the checkpoint does not record its data (older ones): unknown, 0
         if not run.resume:
-            if run.savi is not None:
-                _load_autoencoder(agent, run.savi)
-            elif run.autoencoder == "savi":
-                _load_autoencoder(agent, _pretrain_first(run, out, str(device)))
+            checkpoint = pretrained_checkpoint(run, out, str(device))
+            if checkpoint is not None:
+                pretrained = load_autoencoder(agent, checkpoint)
+                pretrain_env_steps = data_env_steps(pretrained, self.repeat) or 0
             (out / "config.json").write_text(json.dumps({**self.config, "hardware": hardware()}, indent=2) + "\n")
         self.writer = RunWriter(out)
         episode_len = int(self.env.unwrapped.max_episode_steps)
@@ -323,6 +294,7 @@ class OnlineLoop:
         )
         self.rng = np.random.default_rng(run.seed)
         self.generator = torch.Generator().manual_seed(run.seed)
+        # evals_done only counts: an evaluation's seeds follow its simulator steps (eval_index, in evaluate)
         self.step, self.next_eval, self.evals_done, self.last_eval_step = 0, 0, 0, -1
         self.sums: dict[str, list[float]] = {}  # metric -> [sum, count] since the last log line
         self.last_return, self.pending_report, self.first_reset = None, False, True
@@ -331,12 +303,11 @@ class OnlineLoop:
             start_env_steps, start_episode = self._restore()
             self._update_budget()
         else:
-            self.writer.write_run_info(run_info(run, self.env, self.config, str(device)))
+            self.writer.write_run_info(run_info(run, self.env, self.config, str(device), pretrain_env_steps))
         self.recorder = EpisodeRecorder(
             self.env, self.writer, start_env_steps=start_env_steps, start_episode=start_episode
         )
         self.log_file = MetricsLog(out, tensorboard=run.tensorboard)
-        self.repeat = int(self.env.unwrapped.action_repeat)
         self.episode, self.last_eval, self.need_reset = EpisodeState(), {}, True
         self.bar = tqdm(
             total=run.steps,
@@ -366,12 +337,16 @@ class OnlineLoop:
                 if self.step % self.loop.log_every == 0:
                     self.log()
         finally:
-            self.bar.close()
-            self.log_file.close()
-            self.env.close()
-            self.eval_env.close()
+            self.close()
         self.writer.finish()
         return self.last_eval
+
+    def close(self) -> None:
+        """Release the envs, the metrics log and the progress bar (``train`` does, also when interrupted)."""
+        self.bar.close()
+        self.log_file.close()
+        self.env.close()
+        self.eval_env.close()
 
     def reset(self) -> None:
         """Start a training episode (the run's seed on the first one) and store its first frame."""
@@ -440,11 +415,16 @@ class OnlineLoop:
         self.bar.set_postfix_str(f"{rate:.1f} steps/s{shown}")
 
     def evaluate(self) -> None:
+        from sold_envs.protocol import eval_index
+
+        # B4: every method numbers an evaluation by its simulator steps, ceil(env_steps / every), so that
+        # the seeds of an evaluation (and of a final one off the grid) agree across methods and resumes
+        index = eval_index(self.step * self.repeat, self.loop.eval_every * self.repeat)
         self.last_eval = _evaluate(
             self.agent,
             self.eval_env,
             self.loop,
-            self.evals_done,
+            index,
             self.step,
             self.repeat,
             self.out,
@@ -501,7 +481,7 @@ class OnlineLoop:
         recorder's (env steps, episodes)."""
         path = self.out / "checkpoints" / "latest.pt"
         state = load_checkpoint(path, map_location=self.agent.device)
-        saved = state.get("config", {}) if state.get("kind") == "train" else None
+        saved = _legacy_config(state.get("config", {})) if state.get("kind") == "train" else None
         current = json.loads(json.dumps(self.config))
         differs = (
             None
@@ -509,8 +489,13 @@ class OnlineLoop:
             else sorted(k for k in set(saved) | set(current) if k != "steps" and saved.get(k) != current.get(k))
         )
         if saved is None or differs:
+            hint = ""
+            if saved is not None and "autoencoder_init" in differs:
+                how = "--from-scratch" if saved["autoencoder_init"] == "scratch" else "--cnn PATH (or neither)"
+                hint = f" (its CNN was {saved['autoencoder_init']}: resume with {how})"
             raise CheckpointError(
-                f"{path} was written by a different configuration ({differs}); only --steps may change on --resume"
+                f"{path} was written by a different configuration ({differs}); only --steps may change on "
+                f"--resume{hint}"
             )
         self.agent.load_training_state(state["agent"])
         self.replay.load_state_dict(state["replay"])  # into a larger buffer when --steps grew

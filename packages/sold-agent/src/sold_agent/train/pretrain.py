@@ -1,11 +1,15 @@
-"""``sold-agent pretrain``: SAVi pre-training on collected random episodes (agent.md §13.2).
+"""``sold-agent pretrain``: autoencoder pre-training on collected random episodes (agent.md §13.2), of SAVi
+(``--autoencoder savi``, the default) or of the w/o-OCE CNN autoencoder (``--autoencoder cnn``: "the same
+pipeline pretrains the CNN autoencoder of §3"). One loop for both: the model-specific parts (build, scoring,
+grid, checkpoint fields) sit behind ``PretrainTarget`` (``pretrain_target.py``).
 
 Run directory::
 
     config.json              resolved preset + overrides, data, seed, device, hardware
-    metrics.jsonl            train/* every log_every steps, val/* at every evaluation
+    metrics.jsonl            train/* every log_every steps, val/* at every evaluation (FG-ARI: SAVi only)
     tensorboard/             the same scalars and the reconstruction grids (optional)
     images/step_<N>.png      reconstruction grid of one validation sequence (and images/latest.png)
+                             (SAVi: input, reconstruction, masks, one row per slot; CNN: input, reconstruction)
     checkpoints/latest.pt    model, optimiser, step, every RNG state; written atomically
     checkpoints/best.pt      the lowest validation reconstruction loss so far
 """
@@ -26,14 +30,13 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 from tqdm import tqdm
 
-from sold_agent import envs
-from sold_agent.config import PresetName, PretrainConfig, SAViConfig, preset, resolve_device, savi_from_dict, to_dict
+from sold_agent.config import PresetName, PretrainConfig, SAViConfig, preset, resolve_device, to_dict
 from sold_agent.data.offline import EpisodeDataset, to_float_images
-from sold_agent.logging.images import reconstruction_grid, save_png
+from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
-from sold_agent.metrics import fg_ari, nanmean
 from sold_agent.train.checkpoint import (
     CheckpointError,
     check_compatible,
@@ -42,16 +45,28 @@ from sold_agent.train.checkpoint import (
     rng_state,
     save_checkpoint,
 )
+from sold_agent.train.pretrain_savi import RUNTIME_ONLY, evaluate, grid_image, load_savi, savi_from_state
+from sold_agent.train.pretrain_target import LABELS, Pretrainable, PretrainTarget, autoencoder_of, target_for
 from sold_agent.train.schedule import lr_at
-from sold_agent.world_model.savi.model import SAVi
 
-# fields that change memory or speed but not the model or its training: may differ on resume
-RUNTIME_ONLY = ("decode_chunk", "channels_last")
+# the SAVi helpers keep their old home too (results/savi_pretrain/score.py, benchmarks/savi_step.py)
+__all__ = [
+    "RUNTIME_ONLY",
+    "PretrainRun",
+    "evaluate",
+    "grid_image",
+    "hardware",
+    "load_savi",
+    "pretrain",
+    "savi_from_state",
+    "train_step",
+]
 
 
 @dataclass
 class PretrainRun:
-    """Pre-train SAVi on collected episodes. Flags left at None keep the preset's value."""
+    """Pre-train an autoencoder (SAVi, or the w/o-OCE CNN) on collected episodes. Flags left at None keep the
+    preset's value."""
 
     data: Path
     """dataset folder written by `sold-agent collect`"""
@@ -60,6 +75,10 @@ class PretrainRun:
     steps: int
     """gradient steps to reach (the cosine schedule runs over --schedule-steps)"""
     preset: PresetName = "paper"
+    autoencoder: Pretrainable = "savi"
+    """'savi' (SOLD); 'cnn': the w/o-OCE ablation's CNN autoencoder (A8), with the same data, curriculum,
+    batch, optimiser, schedule, clip and cadence, scored by reconstruction loss (no masks, so no FG-ARI);
+    `sold-agent train --autoencoder cnn --cnn PATH` loads it"""
     seed: int = 0
     device: str = "auto"
     """auto (CUDA when present), cpu, cuda or cuda:N"""
@@ -78,7 +97,8 @@ class PretrainRun:
     val_episodes: int | None = None
     decode_chunk: int | None = None
     micro_batch: int = 0
-    """process the batch this many sequences at a time, summing gradients (same step, less memory)"""
+    """process the batch this many sequences at a time, summing gradients (same step, less memory; SAVi
+    only: the CNN's BatchNorm would see each part on its own)"""
     max_minutes: float | None = None
     """stop (with a final evaluation, grid and checkpoint) once this much wall time has passed"""
     progress: bool | None = None
@@ -95,27 +115,16 @@ class PretrainRun:
             overrides["curriculum"] = ()
         return savi, dataclasses.replace(chosen.pretrain, **overrides)
 
+    def target(self) -> PretrainTarget:
+        """The autoencoder being pre-trained, at the preset's sizes."""
+        if self.autoencoder == "cnn" and (self.decode_chunk is not None or self.micro_batch):
+            raise ValueError("--decode-chunk and --micro-batch are SAVi options; the CNN autoencoder has neither")
+        return target_for(self.autoencoder, self.configs()[0])
 
-def _model_config(savi: SAViConfig, train: PretrainConfig) -> dict[str, Any]:
-    flat = {f"savi.{k}": v for k, v in to_dict(savi).items() if k not in RUNTIME_ONLY}
-    flat.update({f"pretrain.{k}": v for k, v in to_dict(train).items()})
+
+def _model_config(target: PretrainTarget, train: PretrainConfig) -> dict[str, Any]:
+    flat = {**target.model_config(), **{f"pretrain.{k}": v for k, v in to_dict(train).items()}}
     return json.loads(json.dumps(flat))  # tuples -> lists, as they come back from a checkpoint
-
-
-def load_savi(path: Path, device: str | torch.device = "cpu") -> tuple[SAVi, dict[str, Any]]:
-    """A pre-trained SAVi from a pretrain checkpoint, in eval mode. -> (model, checkpoint state)."""
-    state = load_checkpoint(Path(path), map_location=device)
-    if state.get("kind") != "pretrain":
-        raise CheckpointError(f"{path} is a {state.get('kind')!r} checkpoint, not a SAVi pre-training one")
-    return savi_from_state(state).to(device).eval(), state
-
-
-def savi_from_state(state: dict[str, Any]) -> SAVi:
-    """The SAVi of a loaded pre-training checkpoint (its config and weights)."""
-    values = {k.split(".", 1)[1]: v for k, v in state["config"].items() if k.startswith("savi.")}
-    model = SAVi(savi_from_dict(values))
-    model.load_state_dict(state["model"])
-    return model
 
 
 def hardware() -> dict[str, Any]:
@@ -147,9 +156,10 @@ def _prepare_run_dir(run: PretrainRun) -> Path:
 
 
 def train_step(
-    model: SAVi, optimizer: torch.optim.Optimizer, images: torch.Tensor, grad_clip: float, micro_batch: int = 0
+    model: nn.Module, optimizer: torch.optim.Optimizer, images: torch.Tensor, grad_clip: float, micro_batch: int = 0
 ) -> tuple[float, float]:
-    """One gradient step on images (B, T, 3, H, W): MSE, global-norm clipping, Adam. -> (loss, grad norm).
+    """One gradient step of an autoencoder (SAVi or CNN) on images (B, T, 3, H, W): MSE, global-norm
+    clipping, Adam. -> (loss, grad norm).
 
     With ``micro_batch`` > 0 the batch is processed that many sequences at a time and the gradients are
     summed, each part's mean loss weighted by its share of the batch: the same loss and gradient as one
@@ -167,53 +177,10 @@ def train_step(
     return loss, grad_norm
 
 
-@torch.no_grad()
-def evaluate(
-    model: SAVi, frames: torch.Tensor, segmentation: torch.Tensor | None, batch: int, device: torch.device
-) -> dict[str, float]:
-    """Validation reconstruction MSE and FG-ARI (objects only, and with the robot as a segment).
-
-    frames uint8 (E, T, H, W, 3), segmentation (E, T, H, W) or None.
-    """
-    model.eval()
-    losses, ari, ari_robot = [], [], []
-    t = frames.shape[1]
-    for start in range(0, frames.shape[0], batch):
-        images = to_float_images(frames[start : start + batch]).to(device)
-        out = model(images)
-        losses.append(float(out.loss) * images.shape[0])
-        if segmentation is not None:
-            seg = segmentation[start : start + batch].flatten(0, 1)
-            masks = out.decoded.masks.flatten(0, 1).cpu()
-            ari.append(fg_ari(seg, masks, envs.background_ids()).view(-1, t))
-            ari_robot.append(fg_ari(seg, masks, envs.scene_ids()))
-    model.train()
-    metrics = {"val/reconstruction_loss": sum(losses) / frames.shape[0]}
-    if segmentation is not None:
-        per_image = torch.cat(ari)  # (E, T)
-        metrics["val/fg_ari"] = nanmean(per_image)
-        metrics["val/fg_ari_with_robot"] = nanmean(torch.cat(ari_robot))
-        for k in range(t):  # S2: does the decomposition hold over time? frame index 1-based
-            metrics[f"val/fg_ari_frame_{k + 1:02d}"] = nanmean(per_image[:, k])
-        if t >= 10:
-            metrics["val/fg_ari_frames_10_18"] = nanmean(per_image[:, 9:18])
-    return metrics
-
-
-@torch.no_grad()
-def grid_image(model: SAVi, frames: torch.Tensor, device: torch.device) -> np.ndarray:
-    """Reconstruction grid of the first validation sequence. frames uint8 (T, H, W, 3)."""
-    model.eval()
-    images = to_float_images(frames[None]).to(device)
-    out = model(images)
-    model.train()
-    d = out.decoded
-    return reconstruction_grid(images[0].cpu(), d.reconstruction[0].cpu(), d.rgbs[0].cpu(), d.masks[0].cpu())
-
-
 def pretrain(run: PretrainRun) -> dict[str, float]:
     """Run (or resume) pre-training up to ``run.steps`` gradient steps; returns the last evaluation."""
     savi_config, train_config = run.configs()
+    target = run.target()
     if run.steps < 1:
         raise ValueError("--steps must be >= 1")
     device = resolve_device(run.device)
@@ -236,17 +203,22 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     if eval_len < train_config.eval_seq_len:
         print(f"validation episodes have {val_set.episode_length} frames: scoring {eval_len}-frame sequences")
     out = _prepare_run_dir(run)
-    model_config = _model_config(savi_config, train_config)
+    model_config = _model_config(target, train_config)
 
     random.seed(run.seed)
     np.random.seed(run.seed)  # noqa: NPY002 (the legacy global state, for code that still uses it)
     torch.manual_seed(run.seed)
     generator = torch.Generator().manual_seed(run.seed)
-    model = SAVi(savi_config).to(device)
+    model = target.build().to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=train_config.lr)
     start, best = 0, math.inf
     if run.resume:
         state = load_checkpoint(out / "checkpoints" / "latest.pt", map_location=device)
+        if state.get("kind") == "pretrain" and autoencoder_of(state) != target.name:
+            raise CheckpointError(
+                f"{out} pre-trains the {LABELS[autoencoder_of(state)]}; resume it with --autoencoder "
+                f"{autoencoder_of(state)} (this run: --autoencoder {target.name})"
+            )
         check_compatible(state, "pretrain", run.preset, model_config, out / "checkpoints" / "latest.pt")
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
@@ -256,7 +228,8 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
             print(f"{out}: already at step {start} >= --steps {run.steps}; nothing to do")
     resolved = {
         "preset": run.preset,
-        "savi": to_dict(savi_config),
+        "autoencoder": target.name,
+        **target.resolved(),
         "pretrain": to_dict(train_config),
         "data": str(run.data),
         "env_id": train_set.manifest.env_id,
@@ -271,6 +244,13 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     (out / "config.json").write_text(json.dumps(resolved, indent=2) + "\n")
 
     val_frames, val_seg = val_set.first_windows(train_config.val_episodes, eval_len)
+    manifest = train_set.manifest  # what the model learnt from: train runs derive pretrain_env_steps from it
+    data = {
+        "env_id": manifest.env_id,
+        "env_kwargs": manifest.env_kwargs,
+        "episode_steps": manifest.episode_steps,
+        "train_episodes": len(train_set),
+    }
     log = MetricsLog(out, tensorboard=run.tensorboard)
     last_eval: dict[str, float] = {}
     running, count, busy = 0.0, 0, 0.0
@@ -310,14 +290,14 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                 running, count, busy = 0.0, 0, 0.0
             improved = False
             if done % train_config.eval_every == 0 or final:
-                last_eval = evaluate(model, val_frames, val_seg, train_config.batch_size, device)
+                last_eval = target.evaluate(model, val_frames, val_seg, train_config.batch_size, device)
                 log.log(done, last_eval)
                 improved = last_eval["val/reconstruction_loss"] < best
                 best = min(best, last_eval["val/reconstruction_loss"])
                 shown = "  ".join(f"{k.split('/')[1]} {v:.4f}" for k, v in last_eval.items() if "_frame_" not in k)
                 bar.write(f"step {done}/{run.steps}  lr {lr:.2e}  {shown}", file=sys.stdout)
             if done % train_config.image_every == 0 or final:
-                grid = grid_image(model, val_frames[0], device)
+                grid = target.grid(model, val_frames[0], device)
                 save_png(grid, out / "images" / f"step_{done:07d}.png")
                 save_png(grid, out / "images" / "latest.png")
                 log.image("val/reconstruction", grid, done)
@@ -330,7 +310,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                     "model": model.state_dict(),
                     "optimizer": optimizer.state_dict(),
                     "rng": rng_state(generator),
-                    "extra": {"best_val": best},
+                    "extra": {"best_val": best, "data": data},
                 }
                 if done % train_config.checkpoint_every == 0 or final:
                     save_checkpoint(out / "checkpoints" / "latest.pt", state)
