@@ -2,7 +2,10 @@
 
 SheepRL's own ``test()`` plays one episode and ignores ``info['success']``; here the checkpoint's player
 plays the protocol's episodes (``n_episodes``, seeds ``eval_episode_seed``) with greedy actions, and the
-result is one ``EvalRecord`` keyed by simulator steps.
+result is one ``EvalRecord`` keyed by simulator steps. Evaluations are numbered with
+``sold_envs.protocol.eval_index``, as in every method: SheepRL checkpoints every ``checkpoint.every``
+policy steps and once more at the last one, so a 1,000,000-step budget evaluates at 999,000 (index 333)
+and at 1,000,000 (index 334).
 """
 
 from __future__ import annotations
@@ -24,6 +27,41 @@ def checkpoint_policy_step(path: str | Path) -> int:
     if match is None:
         raise ValueError(f"{path} is not a SheepRL checkpoint name (ckpt_<policy step>_<rank>.ckpt)")
     return int(match.group(1))
+
+
+def planned_checkpoint_steps(
+    total_steps: int, every: int, policy_steps_per_iter: int = 1, save_last: bool = True
+) -> list[int]:
+    """The policy steps at which SheepRL's ``dreamer_v3_5`` loop checkpoints (and our callback evaluates).
+
+    SheepRL 0.8.4: iteration ``i`` (1 .. total_steps // per_iter) ends at policy step ``i x per_iter``; it
+    checkpoints when ``checkpoint.every`` policy steps have passed since the last checkpoint, and at the
+    last iteration when ``checkpoint.save_last``. ``policy_steps_per_iter`` is num_envs x world size.
+    """
+    if total_steps < 1 or policy_steps_per_iter < 1:
+        raise ValueError(
+            f"total_steps and policy_steps_per_iter must be >= 1, got {total_steps}, {policy_steps_per_iter}"
+        )
+    total_iters = total_steps // policy_steps_per_iter
+    steps, last = [], 0
+    for iteration in range(1, total_iters + 1):
+        step = iteration * policy_steps_per_iter
+        if (every > 0 and step - last >= every) or (iteration == total_iters and save_last):
+            steps.append(step)
+            last = step
+    return steps
+
+
+def checkpoint_eval_index(env_steps: int, checkpoint_every: int, repeat: int) -> int:
+    """The evaluation index of a checkpoint at ``env_steps`` simulator steps (its episode seeds).
+
+    ``eval_index`` over the run's evaluation interval, ``checkpoint.every`` policy steps x the env's repeat
+    (3,000 simulator steps in the paper and small tiers): the same index as any method's evaluation at the
+    same step, also for a final checkpoint off the interval's grid.
+    """
+    from sold_envs.protocol import eval_index
+
+    return eval_index(env_steps, max(1, int(checkpoint_every)) * repeat)
 
 
 def load_run_config(checkpoint: str | Path) -> Any:
@@ -83,9 +121,9 @@ def evaluate_state(
     """Build a player from a checkpoint's weights and evaluate it -> an ``EvalRecord``.
 
     ``env_steps`` = policy steps × the env's own action repeat (SheepRL's ``env.action_repeat`` is 1,
-    baselines.md B1). Evaluation index k = env_steps // (checkpoint.every × repeat), so the seeds match
-    SOLD's evaluation at the same point of training. Torch's RNG is forked: evaluating inside a training
-    run leaves the training's random stream as it was.
+    baselines.md B1). The evaluation index is ``checkpoint_eval_index``, so the seeds match SOLD's
+    evaluation at the same point of training. Torch's RNG is forked: evaluating inside a training run
+    leaves the training's random stream as it was.
     """
     import gymnasium
     from sheeprl.algos.dreamer_v3_5.agent import build_agent
@@ -96,9 +134,13 @@ def evaluate_state(
     try:
         if not isinstance(env.action_space, gymnasium.spaces.Box):
             raise TypeError(f"expected continuous actions, got {env.action_space}")
+        if int(cfg.env.action_repeat) != 1:
+            raise ValueError(
+                f"env.action_repeat must be 1 inside SheepRL (our envs repeat), got {cfg.env.action_repeat}"
+            )
         repeat = action_repeat_of(env)
-        env_steps = policy_step * repeat * max(1, int(cfg.env.action_repeat))
-        index = env_steps // (max(1, int(cfg.checkpoint.every)) * repeat)
+        env_steps = policy_step * repeat
+        index = checkpoint_eval_index(env_steps, cfg.checkpoint.every, repeat)
         seeds = [eval_episode_seed(index, i) for i in range(n_episodes)]
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seeds[0])

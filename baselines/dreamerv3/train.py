@@ -1,11 +1,17 @@
 """Train SheepRL's DreamerV3 (``dreamer_v3_5``, B1) on one of our envs into the shared results schema.
 
-    python -m baselines.dreamerv3.train --env SOLD/ReachSpecific-v0 --seed 0 [--preset 12m|smoke]
+    python -m baselines.dreamerv3.train --env SOLD/ReachSpecific-v0 --seed 0 [--preset paper|small|smoke]
         [--env-steps N] [--out RUN_DIR] [hydra overrides, e.g. fabric.accelerator=cuda]
+
+``--preset`` is the scale tier run.json records, the same names in every method: ``paper`` (the paper's
+12M, ``configs/exp/ours_dreamerv3_12m.yaml``), ``small`` (SheepRL's smallest stock size, 1M, with the stock
+batch: ``ours_dreamerv3_small.yaml``) and ``smoke`` (CI only, never a result); the size is in the config.
 
 The run directory gets ``run.json`` (with SheepRL's fully resolved config), ``episodes.jsonl`` (written by
 the protocol recorder inside SheepRL's envs) and ``evals.jsonl`` (every checkpoint, by
 ``callback.EvalCheckpointCallback``); SheepRL's own logs, config and checkpoints go to ``<out>/sheeprl``.
+SheepRL's ``env.action_repeat`` must stay 1 (our envs repeat actions themselves, B1): anything else is
+refused before training.
 """
 
 from __future__ import annotations
@@ -18,8 +24,26 @@ from pathlib import Path
 from typing import Any
 
 CONFIGS = Path(__file__).resolve().parent / "configs"
-PRESETS = {"12m": "ours_dreamerv3_12m", "smoke": "ours_dreamerv3_smoke"}  # smoke: CI only, never a result
+# The scale tier (run.json's preset) -> our exp config; smoke: CI only, never a result.
+PRESETS = {"paper": "ours_dreamerv3_12m", "small": "ours_dreamerv3_small", "smoke": "ours_dreamerv3_smoke"}
 METHOD = "dreamerv3-sheeprl"
+
+
+def check_config(resolved: dict[str, Any]) -> None:
+    """Refuse settings that break the suite's protocol; ``resolved`` is the composed config as plain data.
+
+    ``env.action_repeat`` must be 1: our envs repeat every action twice themselves (E6, B1), so SheepRL's
+    ``ActionRepeat`` wrapper would double it and every step count with it.
+    """
+    repeat = resolved["env"].get("action_repeat")
+    if repeat != 1:
+        raise SystemExit(
+            f"env.action_repeat={repeat} is refused: it must be 1 inside SheepRL, because the suite's envs "
+            "repeat each action themselves (x2, the paper's protocol); drop the env.action_repeat override"
+        )
+    num_envs = int(resolved["env"]["num_envs"])
+    if num_envs < 1:
+        raise SystemExit(f"env.num_envs must be >= 1, got {num_envs}")
 
 
 def set_search_path() -> None:
@@ -71,7 +95,12 @@ def parse(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser = argparse.ArgumentParser(prog="python -m baselines.dreamerv3.train", description=__doc__.split("\n")[0])
     parser.add_argument("--env", required=True, help="a registered id, e.g. SOLD/PickDistinct-v0")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--preset", choices=sorted(PRESETS), default="12m", help="smoke: CI only, never a result")
+    parser.add_argument(
+        "--preset",
+        choices=list(PRESETS),
+        default="paper",
+        help="scale tier: paper (12M), small (1M, stock batch), smoke (CI only, never a result)",
+    )
     parser.add_argument("--env-steps", type=int, default=None, help="simulator steps (default: the preset's)")
     parser.add_argument("--out", type=Path, default=None, help="run directory (default runs/<method>/<env>/seed<k>)")
     parser.add_argument("--overwrite", action="store_true", help="delete a non-empty run directory first")
@@ -114,7 +143,7 @@ def main(argv: list[str] | None = None) -> Path:
         ours.append(f"algo.total_steps={args.env_steps // repeat}")
     cfg = compose(ours + overrides)  # the user's overrides come last and win
     resolved = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
-    num_envs = int(resolved["env"]["num_envs"])
+    check_config(resolved)  # before run.json is written or SheepRL starts
     callback = next(c for c in resolved["fabric"]["callbacks"] if c["_target_"].endswith("EvalCheckpointCallback"))
     writer = RunWriter(out)
     info = RunInfo(
@@ -138,8 +167,6 @@ def main(argv: list[str] | None = None) -> Path:
         device=device_name(str(resolved["fabric"]["accelerator"])),
         start_time=now(),
     )
-    if num_envs < 1:
-        raise SystemExit(f"env.num_envs must be >= 1, got {num_envs}")
     writer.write_run_info(info)
     _run_sheeprl(cfg)
     writer.finish()

@@ -6,10 +6,10 @@ only, ``step(action)`` returning ``(obs, reward, done, info)`` with ``info['succ
 frames. ``TdMpc2Env`` provides exactly that; the protocol's ``EpisodeRecorder`` sits inside it, around
 the raw env, so training episodes are counted in simulator steps by ``sold_envs.protocol`` (B4).
 
-Upstream evaluates on its training env. Here, inside ``TdMpc2Env.evaluating()``, the same calls go to a
-second instance of the env, reset with the protocol's evaluation seeds (``eval_episode_seed``, the same
-episodes for every method): evaluation episodes are neither written nor counted as training episodes,
-and they leave the training env's state and random stream alone.
+Upstream evaluates on its training env. Here, inside ``TdMpc2Env.evaluating(index)``, the same calls go to
+a second instance of the env, reset with the protocol's evaluation seeds (``eval_episode_seed(index, i)``,
+the same episodes for every method): evaluation episodes are neither written nor counted as training
+episodes, and they leave the training env's state and random stream alone.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ class TdMpc2Env(gymnasium.Wrapper):
         self._make_eval_env = make_eval_env
         self._eval_env: gymnasium.Env | None = None
         self._eval: list[EvalEpisode] | None = None  # the open evaluation's episodes, None while training
-        self._evaluations = 0  # evaluations begun; the protocol's eval index
+        self._eval_index = 0  # the open evaluation's index (its episode seeds)
 
     @staticmethod
     def _horizon(env: gymnasium.Env) -> int:
@@ -135,24 +135,29 @@ class TdMpc2Env(gymnasium.Wrapper):
         return self.recorder.env_steps
 
     @contextlib.contextmanager
-    def evaluating(self) -> Iterator[list[EvalEpisode]]:
+    def evaluating(self, index: int, *, final: bool = False) -> Iterator[list[EvalEpisode]]:
         """Within this block ``reset``/``step`` play evaluation episodes; the yielded list collects them.
 
-        Episode ``i`` of the ``k``-th evaluation (from 0) is reset with ``eval_episode_seed(k, i)``.
+        Episode ``i`` is reset with ``eval_episode_seed(index, i)``. The caller numbers the evaluation
+        (``sold_envs.protocol.eval_index`` of the steps it belongs to), so the same index means the same
+        episodes in every method. Evaluations happen between training episodes; ``final`` (training is
+        over) allows one after the last, unfinished training episode, which is then abandoned.
         """
         if self._eval is not None:
             raise RuntimeError("already evaluating")
-        if self._training_episode_open:
+        if self._training_episode_open and not final:
             raise RuntimeError("evaluation would cut a training episode short; upstream evaluates between episodes")
+        if index < 0:
+            raise ValueError(f"the evaluation index must be >= 0, got {index}")
         if self._eval_env is None:
             if self._make_eval_env is None:
                 raise RuntimeError("this TdMpc2Env has no evaluation env (pass make_eval_env)")
             self._eval_env = self._make_eval_env()
             if self._eval_env.observation_space != self.recorder.observation_space:
                 raise TaskConfigError("the evaluation env's observations differ from the training env's")
+        self._training_episode_open = False  # with ``final``: training is over, its last episode stays unfinished
         episodes: list[EvalEpisode] = []
-        self._eval, self._eval_index = episodes, self._evaluations
-        self._evaluations += 1
+        self._eval, self._eval_index = episodes, int(index)
         try:
             yield episodes
         finally:

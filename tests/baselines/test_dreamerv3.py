@@ -1,5 +1,6 @@
 """DreamerV3 through SheepRL (B1): a real smoke training run on a suite env writes a valid results folder,
-and the evaluation script reproduces the evaluation done during training.
+and the evaluation script reproduces the evaluation done during training; the scale tiers, the refused
+SheepRL action repeat and the evaluation numbering at the paper's 1M-step budget, without training.
 
 In the baselines tox env (SOLD_REQUIRE_EXTRAS lists ``baselines``) a missing SheepRL is an error;
 elsewhere this module is skipped.
@@ -24,7 +25,8 @@ else:
     pytest.importorskip("sheeprl", reason="needs baselines/dreamerv3/requirements.txt")
 
 from baselines.dreamerv3.env import ContractCheck, make_env
-from sold_envs.protocol import read_run
+from baselines.dreamerv3.evaluation import checkpoint_eval_index, planned_checkpoint_steps
+from sold_envs.protocol import eval_index, read_run
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV_ID = "SOLD/ReachSpecific-v0"
@@ -53,8 +55,8 @@ def test_smoke_run_writes_the_schema(smoke_run):
     # 200 policy steps = 8 Reach episodes of 25 agent steps, counted in simulator steps
     assert [e.env_steps for e in run.episodes] == [50 * (k + 1) for k in range(8)]
     assert all(e.length == 50 and e.success_final is not None for e in run.episodes)
-    # a checkpoint (and its evaluation) every 100 policy steps = 200 simulator steps
-    assert [e.env_steps for e in run.evals] == [200, 400]
+    # a checkpoint (and its evaluation) every 100 policy steps = 200 simulator steps, as planned
+    assert [e.env_steps for e in run.evals] == [200, 400] == [2 * s for s in planned_checkpoint_steps(200, 100)]
     assert info.eval_protocol.every_env_steps == 200 and info.eval_protocol.n_episodes == 2
     assert all(e.n_episodes == 2 and e.checkpoint.endswith(".ckpt") for e in run.evals)
     assert all((smoke_run / e.checkpoint).exists() for e in run.evals)
@@ -111,3 +113,62 @@ def test_contract_check_refuses_float_images():
 
     with pytest.raises(TypeError, match="uint8 HWC"):
         ContractCheck(FloatImages())
+
+
+def test_presets_are_the_scale_tiers_paper_by_default():
+    from baselines.dreamerv3 import train
+
+    assert list(train.PRESETS) == ["paper", "small", "smoke"]
+    args, overrides = train.parse(["--env", ENV_ID, "algo.replay_ratio=0.25"])
+    assert args.preset == "paper" and train.PRESETS["paper"] == "ours_dreamerv3_12m"
+    assert overrides == ["algo.replay_ratio=0.25"]
+    with pytest.raises(SystemExit):  # the old size names are not tiers
+        train.parse(["--env", ENV_ID, "--preset", "12m"])
+
+
+def test_small_tier_is_the_1m_model_with_the_stock_batch_and_the_paper_tiers_schedule():
+    from omegaconf import OmegaConf
+
+    from baselines.dreamerv3 import train
+
+    def algo_and_checkpoint(preset):
+        cfg = OmegaConf.to_container(train.compose([f"exp={train.PRESETS[preset]}"]), resolve=True)
+        return cfg["algo"], cfg["checkpoint"], cfg["env"]
+
+    paper, small = algo_and_checkpoint("paper"), algo_and_checkpoint("small")
+    assert (paper[0]["dense_units"], small[0]["dense_units"]) == (256, 64)  # 12M vs SheepRL's dreamer_v3_5_1M
+    assert small[0]["world_model"]["recurrent_model"]["recurrent_state_size"] == 512
+    for algo, checkpoint, env in (paper, small):
+        assert (algo["per_rank_batch_size"], algo["per_rank_sequence_length"]) == (16, 64)
+        assert algo["replay_ratio"] == 0.5 and checkpoint["every"] == 1500 and env["action_repeat"] == 1
+
+
+def test_a_sheeprl_action_repeat_other_than_1_is_refused_before_training(tmp_path):
+    from baselines.dreamerv3 import train
+
+    for repeat in (2, 0):
+        out = tmp_path / f"repeat{repeat}"
+        with pytest.raises(SystemExit, match=f"env.action_repeat={repeat} is refused: it must be 1 inside SheepRL"):
+            train.main(["--env", ENV_ID, "--preset", "smoke", "--out", str(out), f"env.action_repeat={repeat}"])
+        assert not (out / "run.json").exists()  # nothing written, SheepRL never started
+    train.check_config({"env": {"action_repeat": 1, "num_envs": 1}})  # ours.yaml's value passes
+
+
+def test_a_1m_step_budget_evaluates_at_999k_and_1m_with_indices_333_and_334():
+    """The paper tier's schedule: 500,000 policy steps (x2 = 1,000,000 simulator steps), a checkpoint every 1,500.
+
+    SheepRL checkpoints at every 1,500 policy steps and at the last one (save_last): 333 evaluations on the
+    3,000-step grid, then the final one at 1,000,000, numbered as every method numbers it.
+    """
+    from omegaconf import OmegaConf
+
+    from baselines.dreamerv3 import train
+
+    cfg = OmegaConf.to_container(train.compose([f"exp={train.PRESETS['paper']}"]), resolve=True)
+    total, every = cfg["algo"]["total_steps"], cfg["checkpoint"]["every"]
+    assert (total, every, cfg["env"]["num_envs"], cfg["checkpoint"]["save_last"]) == (500_000, 1500, 1, True)
+    env_steps = [2 * s for s in planned_checkpoint_steps(total, every, cfg["env"]["num_envs"])]
+    assert env_steps == [3_000 * k for k in range(1, 334)] + [1_000_000]
+    indices = [checkpoint_eval_index(s, every, repeat=2) for s in env_steps]
+    assert indices[-2:] == [333, 334] and indices == list(range(1, 335))
+    assert indices == [eval_index(s) for s in env_steps]  # the protocol's numbering, shared with every method

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from baselines.tdmpc2.adapter import TaskConfigError, TdMpc2Env, make_env, parse_task
-from sold_envs.protocol import RunWriter, eval_episode_seed
+from sold_envs.protocol import RunWriter, eval_episode_seed, eval_index
 
 REACH = "SOLD/ReachSpecific-v0"  # 25 agent steps = 50 simulator steps per episode (E6)
 
@@ -118,10 +118,11 @@ def test_evaluation_episodes_are_kept_out_of_training(tmp_path):
     env = adapter(writer=RunWriter(tmp_path), seed=5)
     plain = adapter(seed=5)  # the same training stream, never evaluated
     for k in range(2):
-        with env.evaluating() as episodes:
+        index = eval_index(3_000 * k)  # the launcher numbers evaluations by their steps (sold_envs.protocol)
+        with env.evaluating(index) as episodes:
             for i in range(2):
                 obs = env.reset()
-                _, first = raw(seed=eval_episode_seed(k, i))  # the protocol's shared evaluation seeds
+                _, first = raw(seed=eval_episode_seed(index, i))  # the protocol's shared evaluation seeds
                 np.testing.assert_array_equal(obs[6:9], chw(first))
                 done = False
                 while not done:
@@ -135,8 +136,27 @@ def test_evaluation_episodes_are_kept_out_of_training(tmp_path):
     assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 2  # training episodes only
     env.reset()
     with pytest.raises(RuntimeError, match="training episode"):
-        with env.evaluating():
+        with env.evaluating(2):
             pass
+
+
+def test_the_final_evaluation_may_follow_an_unfinished_training_episode(tmp_path):
+    """Upstream's loop ends one agent step into a new episode; the final evaluation comes after it."""
+    env = adapter(writer=RunWriter(tmp_path), seed=5)
+    env.reset()
+    for _ in range(25):
+        env.step(np.zeros(4))
+    env.reset()
+    env.step(np.zeros(4))  # the (steps + 1)-th agent step opens an episode that never ends
+    index = eval_index(1_000_000)
+    assert index == 334  # the paper's budget: one past the 999,000-step evaluation (333)
+    with env.evaluating(index, final=True) as episodes:
+        obs = env.reset()
+        np.testing.assert_array_equal(obs[6:9], chw(raw(seed=eval_episode_seed(334, 0))[1]))
+        while not env.step(np.ones(4))[2]:
+            pass
+    assert len(episodes) == 1 and env.train_env_steps == 52
+    assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 1  # the unfinished one is not written
 
 
 class NoSuccessImages(gymnasium.Env):
@@ -165,7 +185,7 @@ def test_envs_without_success_and_non_uint8_images():
     assert env.step(np.zeros(2))[3]["success"] == 0.0
     env.step(np.zeros(2)), env.step(np.zeros(2))
     assert env.recorder.last_record.success_final is None and env.recorder.last_record.length == 6
-    with env.evaluating() as episodes:
+    with env.evaluating(0) as episodes:
         env.reset()
         for _ in range(3):
             env.step(np.zeros(2))

@@ -42,7 +42,7 @@ def test_real_trainer_writes_a_valid_run(tmp_path):
     out = tmp_path / "run"
     command = [
         sys.executable, "-m", "baselines.tdmpc2.launch", "--tdmpc2-dir", CLONE, "--out", str(out),
-        "--preset", "integration_smoke", "--seed-steps", "100", "--env-kwargs", '{"fast_render": true}',
+        "--preset", "smoke", "--seed-steps", "100", "--env-kwargs", '{"fast_render": true}',
         "task=ours-SOLD/ReachSpecific-v0", "obs=rgb", "model_size=5", "seed=0", "steps=300",
         "eval_freq=100", "eval_episodes=2", *SMOKE,
     ]  # fmt: skip
@@ -56,5 +56,10 @@ def test_real_trainer_writes_a_valid_run(tmp_path):
     assert [e.env_steps for e in run.episodes] == [50 * k for k in range(1, 13)]  # 12 episodes of 25 steps
     assert [e.env_steps for e in run.evals] == [0, 200, 400, 600]
     assert all(e.n_episodes == 2 for e in run.evals)
+    assert run.info.preset == "smoke" and run.info.config["model_size"] == 5
+    # saved without wandb (save_agent=false, enable_wandb=false): the newest 2 evaluations and the end
+    assert [e.checkpoint for e in run.evals][-2:] == ["checkpoints/env_steps_400.pt", "checkpoints/env_steps_600.pt"]
+    kept = sorted(p.name for p in (out / "checkpoints").iterdir())
+    assert kept == ["env_steps_400.pt", "env_steps_600.pt", "final.pt"]
     mirrored = (out / "tdmpc2_log.jsonl").read_text()
     assert '"category":"train"' in mirrored and '"category":"eval"' in mirrored
