@@ -118,7 +118,10 @@ def measure(
                 finals.append(episode.success)
                 anys.append(episode.success_any)
                 bar.update()
-        writer.eval(EvalRecord.from_episodes(0, returns, finals, anys, wall_time=time.time()))
+        signal = any(f is not None for f in finals)  # dm_control has no success signal: None, never "all failed"
+        writer.eval(
+            EvalRecord.from_episodes(0, returns, finals if signal else None, anys if signal else None, time.time())
+        )
         writer.finish()
     finally:
         env.close()
@@ -132,11 +135,13 @@ def summary_line(run_dir: Path) -> str:
     n = record.n_episodes
     mean = record.return_mean
     std = (sum((r - mean) ** 2 for r in record.returns) / max(n - 1, 1)) ** 0.5
-    anys = sum(record.successes_any) / n if record.successes_any is not None else float("nan")
-    return (
-        f"{run.info.method:16s} {run.info.env_id:30s} n={n:<4d} success final {record.success_rate:6.1%} "
-        f"any {anys:6.1%}  return {mean:8.2f} ± {std:.2f}  -> {run_dir}"
-    )
+    if record.success_rate is None:
+        success = "success n/a".ljust(31)
+    else:
+        anys = sum(record.successes_any) / n if record.successes_any is not None else float("nan")
+        success = f"success final {record.success_rate:6.1%} any {anys:6.1%}"
+    who = f"{run.info.method:16s} {run.info.env_id:30s} n={n:<4d}"
+    return f"{who} {success}  return {mean:8.2f} ± {std:.2f}  -> {run_dir}"
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections import defaultdict
+import json
+from collections import Counter, defaultdict
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -11,6 +12,11 @@ from sold_envs.protocol import Run, SchemaError, read_run
 
 RUN_FILE = "run.json"
 NO_PRESET = "unspecified"  # the label of runs whose run.json has no preset
+# Scale tiers (``paper``, ``small``, ``smoke``) are the preset labels the launchers write. The labels that are not
+# a tier's own name, read as the tier they are: sold-agent's smallest preset is called ``debug`` (tier smoke), and
+# runs written before the tiers recorded their method-specific size (DreamerV3 ``12m``, TD-MPC2 ``model_size=5``).
+# The one place that says so: the aggregation (``preset_of``) and the sweep's resume check both read it.
+TIER_OF_PRESET = {"debug": "smoke", "12m": "paper", "model_size=5": "paper"}
 
 
 class AggregationError(Exception):
@@ -26,8 +32,9 @@ class Collected:
 
 
 def preset_of(run: Run) -> str:
-    """The preset label of a run (``NO_PRESET`` when ``run.json`` has none)."""
-    return run.info.preset or NO_PRESET
+    """The scale tier of a run: its preset label read through ``TIER_OF_PRESET`` (``NO_PRESET`` when none)."""
+    preset = run.info.preset or NO_PRESET
+    return TIER_OF_PRESET.get(preset, preset)
 
 
 def is_bound(run: Run) -> bool:
@@ -128,3 +135,46 @@ def check_comparable(runs: list[Run]) -> None:
                 raise AggregationError(
                     f"runs of method {method!r} on {env_id!r} differ in {name} and cannot share a table: {detail}"
                 )
+
+
+def _protocol_text(run: Run) -> str:
+    return json.dumps(_field(run, "eval_protocol"), sort_keys=True)
+
+
+def select_comparable(runs: list[Run], mixed_budgets: bool = False) -> tuple[list[Run], list[str]]:
+    """The runs that may share a table, and a note for each run left out (or kept with ``mixed_budgets``).
+
+    Per task row, the trained runs' ``(budget_env_steps, eval_protocol)`` that most runs share is the row's
+    reference (a tie goes to the larger budget); a run of another method with a different budget or
+    protocol is left out with a note, or kept with a note where ``mixed_budgets``. The untrained bounds
+    (budget 0) are never compared. Seeds of one method that disagree are refused first (``check_comparable``).
+    """
+    check_comparable(runs)
+    by_env: dict[str, list[Run]] = defaultdict(list)
+    for run in runs:
+        if not is_bound(run):
+            by_env[run.info.env_id].append(run)
+    left_out: set[int] = set()
+    notes: list[str] = []
+    for env_id, env_runs in sorted(by_env.items()):
+        counts: Counter[tuple[int, str]] = Counter((r.info.budget_env_steps, _protocol_text(r)) for r in env_runs)
+        if len(counts) == 1:
+            continue
+        reference = max(counts, key=lambda key: (counts[key], key[0]))
+        ref_budget, ref_protocol = reference
+        for run in sorted(env_runs, key=lambda r: (r.info.method, r.info.seed)):
+            budget, protocol = run.info.budget_env_steps, _protocol_text(run)
+            if (budget, protocol) == reference:
+                continue
+            what = []
+            if budget != ref_budget:
+                what.append(f"budget {budget:,} simulator steps against the row's {ref_budget:,}")
+            if protocol != ref_protocol:
+                what.append(f"evaluation protocol {protocol} against the row's {ref_protocol}")
+            who = f"{run.info.method} on {env_id} seed {run.info.seed} ({run.path}): {'; '.join(what)}"
+            if mixed_budgets:
+                notes.append(f"kept with --mixed-budgets, not comparable step for step: {who}")
+            else:
+                left_out.add(id(run))
+                notes.append(f"left out, {who}; pass --mixed-budgets to show it anyway")
+    return [r for r in runs if id(r) not in left_out], notes

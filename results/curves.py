@@ -19,7 +19,16 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.transforms import blended_transform_factory
 
-from results.paper_numbers import BOUND_METHODS, KNOWN_TASKS, LOWER_BOUND, PAPER_METHODS, PaperNumbers, method_order
+from results.paper_numbers import (
+    BOUND_METHODS,
+    IMPLEMENTATIONS,
+    KNOWN_TASKS,
+    LOWER_BOUND,
+    PAPER_METHODS,
+    PaperNumbers,
+    method_order,
+    paper_method_of,
+)
 from results.stats import final_value
 from sold_envs.protocol import Run
 
@@ -29,9 +38,11 @@ BOUND_STYLES = {LOWER_BOUND: ":", "scripted-oracle": "-."}
 
 
 def method_colors(methods: list[str]) -> dict[str, str]:
-    """A fixed colour per method: the paper's four first, then the others; the bounds in grey and black."""
+    """A fixed colour per method: the paper's four first (an implementation of one takes its colour), then the
+    others; the bounds in grey and black."""
     palette = [f"C{i}" for i in range(10)]
     colors: dict[str, str] = {m: palette[i] for i, m in enumerate(PAPER_METHODS)}
+    colors.update({m: colors[p] for m, p in IMPLEMENTATIONS.items()})
     others = [m for m in methods if m not in colors and m not in BOUND_METHODS]
     for i, m in enumerate(others):
         colors[m] = palette[(len(PAPER_METHODS) + i) % len(palette)]
@@ -137,16 +148,15 @@ def plot_env(
             handles.append(Line2D([], [], color=color, linestyle="--", linewidth=1.0,
                                   label=f"{method} pre-training data ({steps:,} steps)"))  # fmt: skip
     marked = 0
-    for method in [*PAPER_METHODS, *(m for m in by_method if m not in PAPER_METHODS)]:
+    for order, method in enumerate(PAPER_METHODS):  # the paper's numbers are keyed by the paper's method names
         final = paper.final(method, env_id)
-        if final is None or method in BOUND_METHODS:
+        if final is None:
             continue
         metric, value = final
         ax = ax_suc if metric == "success" else ax_ret
-        order = list(PAPER_METHODS).index(method) if method in PAPER_METHODS else len(PAPER_METHODS) - 1
         _paper_tick(ax, value, colors.get(method, "C9"), slot=len(PAPER_METHODS) - 1 - order)
         marked += 1
-        if method not in by_method:
+        if not any(paper_method_of(m) == method for m in by_method):
             handles.append(Line2D([], [], color=colors.get(method, "C9"), linestyle="--", linewidth=2.2,
                                   label=f"{PAPER_METHODS.get(method, method)} (paper only)"))  # fmt: skip
     if marked:

@@ -53,23 +53,35 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "all": ("All eight", tuple(t.env_id for t in TABLE1_TASKS)),
 }
 
-# The paper's columns, in its order, as our method names (baselines.md §5), and the paper's labels.
+# The paper's columns, in its order, keyed by the paper's method names, and the paper's labels.
 PAPER_METHODS: dict[str, str] = {
-    "dreamerv3-sheeprl": "DreamerV3",
+    "dreamerv3": "DreamerV3",
     "tdmpc2": "TD-MPC2",
     "sold-wo-oce": "w/o OCE",
     "sold": "SOLD",
 }
+# Our runs name the implementation where it is not ours (run.json ``method``): the paper method each implements.
+IMPLEMENTATIONS: dict[str, str] = {"dreamerv3-sheeprl": "dreamerv3"}
 # Untrained bounds (results/bounds.py): budget 0, one evaluation; shown as reference columns and lines.
 LOWER_BOUND, UPPER_BOUND = "random", "scripted-oracle"
 BOUND_METHODS: tuple[str, ...] = (LOWER_BOUND, UPPER_BOUND)
 
 
+def paper_method_of(method: str) -> str | None:
+    """The paper's method a run's method is (``dreamerv3-sheeprl`` → ``dreamerv3``), or ``None``."""
+    if method in PAPER_METHODS:
+        return method
+    return IMPLEMENTATIONS.get(method)
+
+
 def method_order(methods: set[str]) -> list[str]:
-    """Column order: random first, the paper's four methods in its order (always), others by name, the oracle last."""
+    """Column order: random first, then per paper method (always, in the paper's order) the implementations of
+    it that have runs followed by the paper method itself, then other methods by name, the oracle last."""
     ordered = [LOWER_BOUND] if LOWER_BOUND in methods else []
-    ordered += list(PAPER_METHODS)
-    ordered += sorted(methods - set(PAPER_METHODS) - {LOWER_BOUND, UPPER_BOUND})
+    for paper_method in PAPER_METHODS:
+        ordered += sorted(m for m in methods if m != paper_method and IMPLEMENTATIONS.get(m) == paper_method)
+        ordered.append(paper_method)
+    ordered += sorted(m for m in methods if m not in ordered and m not in (LOWER_BOUND, UPPER_BOUND))
     return ordered + ([UPPER_BOUND] if UPPER_BOUND in methods else [])
 
 

@@ -29,7 +29,7 @@ from results.stats import DEFAULT_REPS, CellStats, GroupStats, cell_stats, final
 from sold_envs.protocol import FINAL_EVALS, Run, final_scores
 
 GAP = "–"
-SHORT = "†"  # marks a cell with a run whose last evaluation is short of its budget
+SHORT = "†"  # marks a cell with a run whose last evaluation is short of its budget (kept with include_short)
 CSV_COLUMNS = (
     "preset", "section", "task", "env_id", "group", "metric", "method", "n_seeds", "n_tasks",
     "mean", "std", "iqm", "ci_low", "ci_high", "paper_mean", "paper_std", "budget_env_steps", "short_of_budget",
@@ -88,10 +88,23 @@ def _metric_of(env_id: str, runs: list[Run]) -> str:
     return "success" if has_success else "return"
 
 
-def build_table(runs: list[Run], paper: PaperNumbers, preset: str, reps: int = DEFAULT_REPS, seed: int = 0) -> Table:
-    """Table 1 from the runs of one preset (the bounds included); refuses incomparable seeds of a cell."""
+def build_table(
+    runs: list[Run],
+    paper: PaperNumbers,
+    preset: str,
+    reps: int = DEFAULT_REPS,
+    seed: int = 0,
+    include_short: bool = False,
+    notes: list[str] | None = None,
+) -> Table:
+    """Table 1 from the runs of one preset (the bounds included); refuses incomparable seeds of a cell.
+
+    A run whose last evaluation is short of its budget is left out of the means and listed in the notes,
+    or kept and marked with ``SHORT`` where ``include_short``. ``notes`` are put first (e.g. from
+    ``select_comparable``).
+    """
     check_comparable(runs)
-    notes: list[str] = []
+    notes = list(notes or [])
     by_cell: dict[tuple[str, str], list[Run]] = defaultdict(list)
     for run in runs:
         by_cell[(run.info.method, run.info.env_id)].append(run)
@@ -112,14 +125,18 @@ def build_table(runs: list[Run], paper: PaperNumbers, preset: str, reps: int = D
                 why = "no evaluation yet" if not run.evals else f"no {metric} signal"
                 notes.append(f"{method} on {env_id} seed {run.info.seed}: {why}, left out ({run.path})")
                 continue
-            got.append(value)
             last = run.evals[-1].env_steps
             if last < run.info.budget_env_steps:
-                short.add((method, env_id))
-                notes.append(
-                    f"{SHORT} {method} on {env_id} seed {run.info.seed}: last evaluation at {last:,} of "
+                where = (
+                    f"{method} on {env_id} seed {run.info.seed}: last evaluation at {last:,} of "
                     f"{run.info.budget_env_steps:,} simulator steps (still running or stopped early)"
                 )
+                if not include_short:
+                    notes.append(f"left out of the means, {where}; pass --include-short to keep it ({run.path})")
+                    continue
+                short.add((method, env_id))
+                notes.append(f"{SHORT} {where}")
+            got.append(value)
         budget_of[(method, env_id)] = cell[0].info.budget_env_steps
         if got:
             values[(method, env_id)] = got
@@ -283,7 +300,8 @@ def caption(table: Table) -> str:
         f"- *IQM [95 % CI]*: interquartile mean with a percentile stratified-bootstrap interval (rliable, "
         f"{table.reps:,} replications). For one task with three seeds the IQM equals the mean (scipy's "
         "trim_mean cuts int(0.25·n) runs per end, none for n < 4); the group rows pool runs × tasks.",
-        f"- {GAP}: no runs (a gap, not a zero). {SHORT}: a run short of its budget (see the notes).",
+        f"- {GAP}: no runs (a gap, not a zero). {SHORT}: a run short of its budget, kept with --include-short "
+        "(without it such runs are left out of the means and listed in the notes).",
         "",
     ]
     return "\n".join(lines)

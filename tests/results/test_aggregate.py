@@ -199,7 +199,11 @@ def test_malformed_run_is_an_error_naming_the_file(group_runs: Path, tmp_path: P
     assert main([str(group_runs), "--out", str(out), "--reps", str(REPS), "--no-plots", "--skip-invalid"]) == 0
     assert f"skipped malformed run {bad.parent}" in capsys.readouterr().err
     assert cell(read_csv(out / "table_small.csv"), "sold", "Reach-Specific-Relative")["n_seeds"] == "2"
-    assert json.loads((out / "summary.json").read_text())["skipped_invalid"][0]["path"] == str(bad.parent)
+    summary = json.loads((out / "summary.json").read_text())
+    # every path in summary.json is relative to --out, so the folder can be moved or committed
+    assert summary["skipped_invalid"][0]["path"] == os.path.relpath(bad.parent, out)
+    assert (out / summary["presets"]["small"]["table_md"]).is_file()
+    assert all((out / run / "run.json").is_file() for run in summary["presets"]["small"]["runs"])
 
 
 def test_not_a_run_and_duplicates_are_errors(tmp_path: Path, capsys) -> None:
@@ -247,10 +251,95 @@ def test_incomparable_seeds_are_refused(tmp_path: Path, capsys, other: dict, fie
     runs = tmp_path / "runs"
     make_run(runs, "sold", SPECIFIC[0], 0, 50)
     make_run(runs, "sold", SPECIFIC[0], 1, 50, **other)
-    make_run(runs, "tdmpc2", SPECIFIC[0], 0, 50, budget=30_000)  # another method may have its own budget
+    make_run(runs, "tdmpc2", SPECIFIC[0], 0, 50, budget=30_000)  # another method: left out of the row, not refused
     assert main([str(runs), "--out", str(tmp_path / "out"), "--no-plots"]) == 1
     err = capsys.readouterr().err
     assert f"differ in {field}" in err and "'sold'" in err and "seed0" in err and "seed1" in err
+
+
+def test_one_paper_tier_puts_all_four_methods_in_one_table(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    # each launcher records the tier `paper` for its paper configuration (DreamerV3 12M, TD-MPC2 5M, ...)
+    for method, score in (("dreamerv3-sheeprl", 80), ("tdmpc2", 90), ("sold-wo-oce", 70), ("sold", 100)):
+        make_run(runs, method, SPECIFIC[0], 0, score, preset="paper", device="NVIDIA H100")
+    out = tmp_path / "out"
+    assert main([str(runs), "--out", str(out), "--reps", str(REPS), "--no-plots"]) == 0
+    assert sorted(p.name for p in out.glob("table_*.md")) == ["table_paper.md"]
+    rows = read_csv(out / "table_paper.csv")
+    measured = {r["method"] for r in rows if r["task"] == "Reach-Specific" and r["mean"]}
+    assert measured == {"dreamerv3-sheeprl", "tdmpc2", "sold-wo-oce", "sold"}
+    # the paper's columns are keyed by the paper's method names; the implementation is named on our run only
+    assert cell(rows, "dreamerv3", "Reach-Specific")["paper_mean"] == "87.4"
+    assert cell(rows, "dreamerv3-sheeprl", "Reach-Specific")["mean"] == "80.0"
+    markdown = (out / "table_paper.md").read_text()
+    assert "Not paper-scale" not in markdown
+    header = next(line for line in markdown.splitlines() if line.startswith("| Task"))
+    assert header.index("`dreamerv3-sheeprl`") < header.index("DreamerV3 (paper)") < header.index("`tdmpc2`")
+
+
+def test_legacy_size_labels_are_read_as_the_paper_tier(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    make_run(runs, "dreamerv3-sheeprl", SPECIFIC[0], 0, 80, preset="12m")
+    make_run(runs, "tdmpc2", SPECIFIC[0], 0, 90, preset="model_size=5")
+    make_run(runs, "sold", SPECIFIC[0], 0, 100, preset="paper")
+    out = tmp_path / "out"
+    assert main([str(runs), "--out", str(out), "--reps", str(REPS), "--no-plots"]) == 0
+    assert sorted(p.name for p in out.glob("table_*.md")) == ["table_paper.md"]
+
+
+def test_sold_agents_debug_preset_is_read_as_the_smoke_tier(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    make_run(runs, "sold", SPECIFIC[0], 0, 100, preset="debug")  # sold-agent's smallest preset
+    make_run(runs, "dreamerv3-sheeprl", SPECIFIC[0], 0, 80, preset="smoke")
+    out = tmp_path / "out"
+    assert main([str(runs), "--out", str(out), "--reps", str(REPS), "--no-plots"]) == 0
+    assert sorted(p.name for p in out.glob("table_*.md")) == ["table_smoke.md"]
+
+
+def test_a_method_with_another_budget_is_left_out_of_the_row_unless_asked(tmp_path: Path, capsys) -> None:
+    runs = tmp_path / "runs"
+    for seed in range(3):
+        make_run(runs, "sold", SPECIFIC[0], seed, 60, budget=9_000)
+    other = make_run(runs, "sold-wo-oce", SPECIFIC[0], 0, 20, budget=30_000, n_evals=11)
+    make_run(runs, "tdmpc2", SPECIFIC[0], 0, 40, protocol=EvalProtocol(every_env_steps=3_000, n_episodes=20))
+    make_run(runs, "sold-wo-oce", SPECIFIC[1], 0, 20, budget=30_000, n_evals=11)  # alone in its row: kept
+    out = tmp_path / "out"
+    assert main([str(runs), "--out", str(out), "--reps", str(REPS), "--no-plots"]) == 0
+    rows = read_csv(out / "table_small.csv")
+    assert float(cell(rows, "sold", "Reach-Specific")["mean"]) == 60.0
+    assert cell(rows, "sold-wo-oce", "Reach-Specific")["mean"] == ""
+    assert cell(rows, "tdmpc2", "Reach-Specific")["mean"] == ""
+    assert float(cell(rows, "sold-wo-oce", "Reach-Specific-Relative")["mean"]) == 20.0
+    markdown = (out / "table_small.md").read_text()
+    assert f"left out, sold-wo-oce on {SPECIFIC[0]} seed 0 ({other})" in markdown
+    assert "budget 30,000 simulator steps against the row's 9,000" in markdown
+    assert "evaluation protocol" in markdown and "--mixed-budgets" in markdown
+    summary = json.loads((out / "summary.json").read_text())
+    assert os.path.relpath(other, out) in summary["presets"]["small"]["left_out"]
+
+    assert main([str(runs), "--out", str(out), "--reps", str(REPS), "--no-plots", "--mixed-budgets"]) == 0
+    rows = read_csv(out / "table_small.csv")
+    assert float(cell(rows, "sold-wo-oce", "Reach-Specific")["mean"]) == 20.0
+    assert float(cell(rows, "tdmpc2", "Reach-Specific")["mean"]) == 40.0
+    assert "kept with --mixed-budgets" in (out / "table_small.md").read_text()
+
+
+def test_a_run_short_of_its_budget_is_left_out_of_the_means_unless_asked(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    make_run(runs, "sold", SPECIFIC[0], 0, 60)
+    short = make_run(runs, "sold", SPECIFIC[0], 1, 0, n_evals=3)  # last evaluation at 6,000 of 9,000
+    out = tmp_path / "out"
+    assert main([str(runs), "--out", str(out), "--reps", str(REPS), "--no-plots"]) == 0
+    row = cell(read_csv(out / "table_small.csv"), "sold", "Reach-Specific")
+    assert (row["n_seeds"], float(row["mean"]), row["short_of_budget"]) == ("1", 60.0, "False")
+    markdown = (out / "table_small.md").read_text()
+    assert "left out of the means, sold on SOLD/ReachSpecific-v0 seed 1: last evaluation at 6,000 of 9,000" in markdown
+    assert str(short) in markdown
+
+    assert main([str(runs), "--out", str(out), "--reps", str(REPS), "--no-plots", "--include-short"]) == 0
+    row = cell(read_csv(out / "table_small.csv"), "sold", "Reach-Specific")
+    assert (row["n_seeds"], float(row["mean"]), row["short_of_budget"]) == ("2", 30.0, "True")
+    assert "30.0 ± 42.4 (n=2) †" in (out / "table_small.md").read_text()
 
 
 def test_plots_are_written_and_loadable(tmp_path: Path, capsys) -> None:

@@ -79,3 +79,20 @@ def test_unknown_env_is_refused(tmp_path):
     with pytest.raises(SystemExit, match="Valid ids"):
         bounds.main(["--policy", "random", "--env", "SOLD/NoSuchTask-v0", "--out", str(tmp_path)])
     assert not any(tmp_path.iterdir())
+
+
+def test_an_env_without_a_success_signal_records_none_not_failures(tmp_path, monkeypatch):
+    # dm_control ids have no info["success"]; the extra is not installed here, so the played episodes are
+    # replaced by ones without a signal, as sold_envs.rollout returns them for those ids
+    from sold_envs.rollout import Episode
+
+    def no_signal(env, policy, episodes, seed):
+        return [Episode(seed=seed + i, episode_return=float(i), length=25) for i in range(episodes)]
+
+    monkeypatch.setattr(bounds, "play_many", no_signal)
+    run = _run(tmp_path, "random", REACH, 3, seed=0)
+    (record,) = run.evals
+    assert record.success_rate is None and record.successes_final is None and record.successes_any is None
+    assert record.returns == [0.0, 1.0, 2.0]
+    line = bounds.summary_line(run.path)
+    assert "success n/a" in line and "return     1.00" in line

@@ -30,10 +30,10 @@ def paper():
 
 def test_hand_checked_values(paper) -> None:
     assert paper.table1[("sold", "SOLD/ReachSpecific-v0")] == (97.9, 0.0)
-    assert paper.table1[("dreamerv3-sheeprl", "SOLD/PushSpecific-v0")] == (97.1, 1.0)
+    assert paper.table1[("dreamerv3", "SOLD/PushSpecific-v0")] == (97.1, 1.0)
     assert paper.table1[("sold-wo-oce", "SOLD/PickSpecific-v0")] == (22.9, 11.0)
     assert paper.table1[("tdmpc2", "SOLD/ReachDistinct-v0")] == (31.4, 3.0)
-    assert paper.table1[("dreamerv3-sheeprl", "SOLD/PickDistinct-v0")] == (33.9, 36.0)
+    assert paper.table1[("dreamerv3", "SOLD/PickDistinct-v0")] == (33.9, 36.0)
     assert paper.table1[("sold", "SOLD/ReachDistinctGroups-v0")] == (69.6, 2.0)
     assert paper.averages[("sold", "distinct")] == (74.6, 13.0)
     assert paper.averages[("tdmpc2", "specific")] == (84.2, 9.0)

@@ -15,7 +15,7 @@ from collections.abc import MutableMapping
 from datetime import datetime, timezone
 from pathlib import Path
 
-from results.sweep_status import LOCK_FILE
+from results.sweep.status import LOCK_FILE
 
 TAIL_LINES = 30
 

@@ -8,8 +8,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from results.sweep_commands import BOUNDS, SweepOptions, method_command
-from results.sweep_status import SWEEP_DIR, conflict, job_name, lock_holder, resumable, run_status
+from results.sweep.commands import BOUNDS, SweepOptions, check_plan, device_for, method_command
+from results.sweep.status import SWEEP_DIR, conflict, job_name, lock_holder, resume_check, run_status
 from sold_envs.protocol import run_dir_for
 
 
@@ -26,6 +26,7 @@ class Job:
     action: str  # skip | conflict | running | run | resume | restart | leave
     command: list[str] = field(default_factory=list)
     note: str = ""
+    device: str = "-"  # cuda | cpu | - (the bounds)
 
     @property
     def name(self) -> str:
@@ -46,7 +47,13 @@ def plan(
     opts: SweepOptions,
     restart_unfinished: bool = False,
 ) -> list[Job]:
-    """Every job of the sweep with its status, the action the sweep takes and its command."""
+    """Every job of the sweep with its status, the action the sweep takes and its command.
+
+    Refuses (``ValueError``) a method without the GPU it needs and a budget that is not whole agent steps. An
+    unfinished run is resumed only where ``resume_check`` allows it (the recorded budget compared with the planned
+    one); otherwise it is left alone, or moved aside and started over with ``restart_unfinished``.
+    """
+    check_plan(methods, env_ids, opts)
     jobs = []
     for method, env_id, seed in itertools.product(methods, env_ids, seeds):
         run_dir = run_dir_for(root, method, env_id, seed)
@@ -60,21 +67,27 @@ def plan(
             action = "conflict" if note else "skip"
         elif status == "new":
             action = "run"
-        elif resumable(method, run_dir):
-            action, resume = "resume", method not in BOUNDS
-        elif restart_unfinished:
-            action, note = "restart", "moved aside first"
         else:
-            action, note = "leave", "cannot resume; pass --restart-unfinished to start it over"
+            ok, why = resume_check(method, run_dir, opts)
+            if ok:
+                action, note, resume = "resume", why, method not in BOUNDS
+            elif restart_unfinished:
+                action, note = "restart", f"{why}; moved aside first, then started over"
+            else:
+                action, note = "leave", f"not resumed: {why}; pass --restart-unfinished to start it over"
         command = method_command(method, env_id, seed, root, opts, resume=resume)
-        jobs.append(Job(method, env_id, seed, run_dir, log_dir, status, action, command, note))
+        device = device_for(method, opts.gpu)
+        jobs.append(Job(method, env_id, seed, run_dir, log_dir, status, action, command, note, device))
     return jobs
 
 
 def job_table(jobs: Sequence[Job]) -> str:
     """The plan as text: one line per job, its command indented below."""
-    lines = [f"{'method':18s} {'env':30s} {'seed':>4s}  {'status':10s} {'action':8s} note"]
+    lines = [f"{'method':18s} {'env':30s} {'seed':>4s}  {'status':10s} {'action':8s} {'device':6s} note"]
     for job in jobs:
-        lines.append(f"{job.method:18s} {job.env_id:30s} {job.seed:4d}  {job.status:10s} {job.action:8s} {job.note}")
+        lines.append(
+            f"{job.method:18s} {job.env_id:30s} {job.seed:4d}  {job.status:10s} {job.action:8s} {job.device:6s} "
+            f"{job.note}"
+        )
         lines.append(f"    {shlex.join(job.command)}")
     return "\n".join(lines)

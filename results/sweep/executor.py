@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import shutil
 import signal
+import subprocess
 import textwrap
 import time
 from collections.abc import Sequence
@@ -13,11 +15,11 @@ from typing import Any
 
 import submitit
 
-from results.sweep_job import run_job, tail
-from results.sweep_plan import Job
-from results.sweep_status import LOG_FILE, move_aside, read_lock, run_status
+from results.sweep.job import run_job, tail
+from results.sweep.plan import Job
+from results.sweep.status import LOG_FILE, move_aside, read_lock, run_status
 
-REPO_ROOT = Path(__file__).resolve().parents[1]  # the jobs' working directory
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the jobs' working directory
 LOCAL_TIMEOUT_MIN = 30 * 24 * 60  # submitit's local default is 2 minutes; local runs should never time out
 SLURM_TIMEOUT_MIN = 48 * 60
 
@@ -29,7 +31,7 @@ class ClusterOptions:
     cluster: str = "local"  # local | slurm
     parallel: int | None = None  # jobs at once; default 1 locally, unlimited on slurm
     partition: str | None = None
-    gpus_per_job: int | None = None
+    gpus_per_job: int | None = None  # slurm: GPUs per job; local: 0 = CPU jobs, >= 1 = GPU jobs, None = detect
     cpus_per_job: int | None = None
     time_min: int | None = None
     mem_gb: float | None = None
@@ -78,10 +80,43 @@ def make_executor(cluster: ClusterOptions, folder: Path, name: str):
     return executor
 
 
+def visible_gpus() -> int:
+    """How many GPUs this machine shows the sweep: ``nvidia-smi -L`` within ``CUDA_VISIBLE_DEVICES`` (0 without
+    nvidia-smi, or when ``CUDA_VISIBLE_DEVICES`` hides them all)."""
+    visible = os.environ.get("CUDA_VISIBLE_DEVICES")
+    if visible is not None and visible.strip() in ("", "-1"):
+        return 0
+    smi = shutil.which("nvidia-smi")
+    if smi is None:
+        return 0
+    try:
+        listed = subprocess.run([smi, "-L"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return 0
+    count = sum(line.startswith("GPU ") for line in listed.stdout.splitlines()) if listed.returncode == 0 else 0
+    if visible is not None:
+        count = min(count, len([part for part in visible.split(",") if part.strip()]))
+    return count
+
+
+def job_has_gpu(cluster: ClusterOptions) -> tuple[bool, str]:
+    """Whether every job gets a GPU, and why: on slurm only with ``--gpus-per-job >= 1``; locally as
+    ``--gpus-per-job`` says, else when this machine shows one (``visible_gpus``)."""
+    if cluster.gpus_per_job is not None:
+        return cluster.gpus_per_job >= 1, f"--gpus-per-job {cluster.gpus_per_job}"
+    if cluster.cluster == "slurm":
+        return False, "slurm jobs get GPUs only with --gpus-per-job"
+    found = visible_gpus()
+    return found > 0, f"no --gpus-per-job; {found} GPU(s) visible here (nvidia-smi within CUDA_VISIBLE_DEVICES)"
+
+
 def job_env(cluster: ClusterOptions) -> dict[str, str | None]:
     """Environment fixes for the job's command: locally, submitit hides every GPU (CUDA_VISIBLE_DEVICES='') unless
-    told otherwise, so the command gets the sweep's own CUDA_VISIBLE_DEVICES back (unset if the sweep had none)."""
+    told otherwise, so the command gets the sweep's own CUDA_VISIBLE_DEVICES back (unset if the sweep had none);
+    local CPU jobs (``--gpus-per-job 0``) keep every GPU hidden."""
     if cluster.cluster == "local":
+        if cluster.gpus_per_job == 0:
+            return {"CUDA_VISIBLE_DEVICES": ""}
         return {"CUDA_VISIBLE_DEVICES": os.environ.get("CUDA_VISIBLE_DEVICES")}
     return {}
 
@@ -153,7 +188,8 @@ def execute(jobs: Sequence[Job], cluster: ClusterOptions, poll_s: float = 1.0) -
                     outcome.fail(job, f"not submitted: {type(error).__name__}: {error}")
                     continue
                 running[id(job)] = (job, submitted)
-                print(f"{job.action} {job.label}: job {submitted.job_id}, log {log}", flush=True)
+                note = f" ({job.note})" if job.note else ""
+                print(f"{job.action} {job.label}{note}: job {submitted.job_id}, log {log}", flush=True)
             finished = [key for key, (_, submitted) in running.items() if submitted.done()]
             for key in finished:
                 job, submitted = running.pop(key)

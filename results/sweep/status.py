@@ -11,7 +11,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from results.sweep_commands import BOUNDS, SOLD_METHODS, SweepOptions
+from results.sweep.commands import BOUNDS, EXTENDABLE, RESUMABLE, SweepOptions, tier_of_preset
 from sold_envs.protocol import SchemaError, read_run
 from sold_envs.protocol.schema import RUN_FILE
 
@@ -20,6 +20,7 @@ LOG_FILE, LOCK_FILE = "command.log", "job.json"  # in ROOT/_sweep/<job>/
 
 
 def job_name(method: str, env_id: str, seed: int) -> str:
+    """The job's folder name under ``ROOT/_sweep`` (also its submitit and SLURM name)."""
     return f"{method}__{env_id.replace('/', '-')}__seed{seed}"
 
 
@@ -33,17 +34,67 @@ def run_status(run_dir: Path) -> str:
         return "unfinished"
 
 
-def resumable(method: str, run_dir: Path) -> bool:
-    """Whether an unfinished run of ``method`` can be continued in place."""
+def recorded_info(run_dir: Path) -> dict[str, Any]:
+    """The run's ``run.json`` as plain JSON ({} when it has none or it does not parse).
+
+    Not ``read_run``: an unfinished run's other files may end mid-line, which ``read_run`` refuses.
+    """
+    try:
+        info = json.loads((run_dir / RUN_FILE).read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    return info if isinstance(info, dict) else {}
+
+
+def recorded_budget(run_dir: Path) -> int | None:
+    """``budget_env_steps`` as the run's ``run.json`` records it, or None when it records none."""
+    budget = recorded_info(run_dir).get("budget_env_steps")
+    return budget if isinstance(budget, int) and not isinstance(budget, bool) else None
+
+
+def tier_mismatch(preset: object, wanted: str | None) -> str | None:
+    """Why a run recorded with ``preset`` is not of the planned tier ``wanted``, or None (also when either is
+    unknown); the preset is read as its tier (``tier_of_preset``)."""
+    if not isinstance(preset, str) or wanted is None or tier_of_preset(preset) == wanted:
+        return None
+    tier = tier_of_preset(preset)
+    shown = repr(preset) if tier == preset else f"{preset!r} (tier {tier})"
+    return f"preset {shown} recorded, the sweep asks for tier {wanted!r}"
+
+
+def resume_check(method: str, run_dir: Path, opts: SweepOptions) -> tuple[bool, str]:
+    """Whether an unfinished run of ``method`` can be continued in place to the sweep's budget, and why (not).
+
+    A resume keeps the run's tier and never shrinks its budget; it raises the budget only for the methods that
+    can (``EXTENDABLE``: sold-agent's ``--resume`` with a larger ``--steps`` updates ``run.json``). The recorded
+    preset is read as its tier (``tier_of_preset``: a SOLD run's "debug" is tier smoke).
+    """
     if method in BOUNDS:
-        return True  # a bounds run is replayed from scratch; results.bounds clears its own unfinished files
-    if method in SOLD_METHODS:
-        return (run_dir / "checkpoints" / "latest.pt").exists()
-    return False
+        return True, "replayed from scratch"  # results.bounds clears its own unfinished files
+    if method not in RESUMABLE:
+        return False, f"{method} cannot resume a run"
+    if not (run_dir / "checkpoints" / "latest.pt").exists():
+        return False, "no checkpoints/latest.pt to resume from"
+    mismatch = tier_mismatch(recorded_info(run_dir).get("preset"), opts.tier_for(method))
+    if mismatch:
+        return False, f"{mismatch}; a resume keeps the tier"
+    recorded, planned = recorded_budget(run_dir), opts.env_steps
+    if recorded is None:
+        return False, f"its {RUN_FILE} records no budget_env_steps to compare with the planned budget"
+    if planned is None or planned == recorded:
+        return True, f"to its recorded budget of {recorded} env steps"
+    if planned < recorded:
+        return False, (
+            f"run.json records a budget of {recorded} env steps, more than the planned {planned}; a resume never "
+            f"shrinks a budget (--env-steps {recorded} finishes it)"
+        )
+    if method not in EXTENDABLE:
+        return False, f"run.json records a budget of {recorded} env steps; {method} cannot extend it to {planned}"
+    return True, f"budget raised from the recorded {recorded} to {planned} env steps (run.json follows)"
 
 
 def conflict(method: str, run_dir: Path, opts: SweepOptions) -> str | None:
-    """Why a finished run does not belong to this sweep (method, budget, preset, episodes), or None."""
+    """Why a finished run does not belong to this sweep (method, budget, tier, episodes), or None."""
     info = read_run(run_dir).info
     if info.method != method:
         return f"run.json says method {info.method!r}"
@@ -53,10 +104,7 @@ def conflict(method: str, run_dir: Path, opts: SweepOptions) -> str | None:
         return None
     if opts.env_steps is not None and info.budget_env_steps != opts.env_steps:
         return f"budget {info.budget_env_steps} env steps, the sweep asks for {opts.env_steps}"
-    wanted = opts.preset_for(method)
-    if wanted is not None and info.preset is not None and info.preset != wanted:
-        return f"preset {info.preset!r}, the sweep asks for {wanted!r}"
-    return None
+    return tier_mismatch(info.preset, opts.tier_for(method))
 
 
 def read_lock(log_dir: Path) -> Any:
