@@ -35,7 +35,8 @@ install-results: .venv-results/.installed  # the results scripts (rliable, matpl
 	touch $@
 
 aggregate: install-results  # Table 1 and the curves from the committed runs, into results/tables/
-	.venv-results/bin/python -m results.aggregate results/bounds results/sold_cpu_recipe --out results/tables
+	.venv-results/bin/python -m results.aggregate results/bounds results/sold_cpu_recipe results/dreamerv3_cpu \
+		--mixed-budgets --out results/tables  # the CPU runs compare equal wall time, not equal steps
 
 $(TOOLS)/.installed:
 	$(PY) -m venv $(TOOLS)

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from results.paper_numbers import BOUND_METHODS
-from sold_envs.protocol import Run, SchemaError, read_run
+from sold_envs.protocol import Run, SchemaError, read_run, relative_path
 
 RUN_FILE = "run.json"
 NO_PRESET = "unspecified"  # the label of runs whose run.json has no preset
@@ -171,7 +171,7 @@ def select_comparable(runs: list[Run], mixed_budgets: bool = False) -> tuple[lis
                 what.append(f"budget {budget:,} simulator steps against the row's {ref_budget:,}")
             if protocol != ref_protocol:
                 what.append(f"evaluation protocol {protocol} against the row's {ref_protocol}")
-            who = f"{run.info.method} on {env_id} seed {run.info.seed} ({run.path}): {'; '.join(what)}"
+            who = f"{run.info.method} on {env_id} seed {run.info.seed} ({relative_path(run.path)}): {'; '.join(what)}"
             if mixed_budgets:
                 notes.append(f"kept with --mixed-budgets, not comparable step for step: {who}")
             else:

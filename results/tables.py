@@ -26,7 +26,7 @@ from results.paper_numbers import (
     paper_average,
 )
 from results.stats import DEFAULT_REPS, CellStats, GroupStats, cell_stats, final_value, group_stats
-from sold_envs.protocol import FINAL_EVALS, Run, final_scores
+from sold_envs.protocol import FINAL_EVALS, Run, final_scores, relative_path
 
 GAP = "–"
 SHORT = "†"  # marks a cell with a run whose last evaluation is short of its budget (kept with include_short)
@@ -123,7 +123,7 @@ def build_table(
             value = final_value(run, metric)
             if value is None:
                 why = "no evaluation yet" if not run.evals else f"no {metric} signal"
-                notes.append(f"{method} on {env_id} seed {run.info.seed}: {why}, left out ({run.path})")
+                notes.append(f"{method} on {env_id} seed {run.info.seed}: {why}, left out ({relative_path(run.path)})")
                 continue
             last = run.evals[-1].env_steps
             if last < run.info.budget_env_steps:
@@ -132,7 +132,8 @@ def build_table(
                     f"{run.info.budget_env_steps:,} simulator steps (still running or stopped early)"
                 )
                 if not include_short:
-                    notes.append(f"left out of the means, {where}; pass --include-short to keep it ({run.path})")
+                    where += f"; pass --include-short to keep it ({relative_path(run.path)})"
+                    notes.append(f"left out of the means, {where}")
                     continue
                 short.add((method, env_id))
                 notes.append(f"{SHORT} {where}")
