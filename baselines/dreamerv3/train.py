@@ -46,6 +46,20 @@ def check_config(resolved: dict[str, Any]) -> None:
         raise SystemExit(f"env.num_envs must be >= 1, got {num_envs}")
 
 
+RUN_DIR = "<run>"  # how run.json's config writes the run folder, so that no machine's path is committed
+
+
+def portable(value: Any, run_dir: Path) -> Any:
+    """``value`` (the resolved config, plain data) with every path into ``run_dir`` written as ``<run>/...``."""
+    if isinstance(value, dict):
+        return {k: portable(v, run_dir) for k, v in value.items()}
+    if isinstance(value, list):
+        return [portable(v, run_dir) for v in value]
+    if isinstance(value, str) and (value == str(run_dir) or value.startswith(f"{run_dir}/")):
+        return RUN_DIR + value[len(str(run_dir)) :]
+    return value
+
+
 def set_search_path() -> None:
     """Our configs first, then SheepRL's (read by SheepRL's Hydra search-path plugin, baselines.md §2.2)."""
     os.environ["SHEEPRL_SEARCH_PATH"] = f"file://{CONFIGS};pkg://sheeprl.configs"
@@ -155,8 +169,8 @@ def main(argv: list[str] | None = None) -> Path:
         episode_length=facts["episode_length"],
         observation_shape=facts["observation_shape"],
         budget_env_steps=int(resolved["algo"]["total_steps"]) * repeat,
-        config=resolved,
-        config_sha256=config_sha256(resolved),
+        config=portable(resolved, out),
+        config_sha256=config_sha256(portable(resolved, out)),
         sold_envs_version=envs_version,
         preset=args.preset,
         eval_protocol=EvalProtocol(

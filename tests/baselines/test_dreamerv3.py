@@ -52,6 +52,9 @@ def test_smoke_run_writes_the_schema(smoke_run):
     # SheepRL must not repeat actions or add a time limit of its own (B1, baselines.md §2.2)
     assert info.config["env"]["action_repeat"] == 1 and info.config["env"]["max_episode_steps"] <= 0
     assert info.config["algo"]["name"] == "dreamer_v3_5" and info.config["seed"] == 3
+    # no machine's path in run.json: the run folder is written <run>
+    assert str(smoke_run) not in (smoke_run / "run.json").read_text()
+    assert info.config["env"]["wrapper"]["run_dir"] == "<run>" and info.config["log_root"] == "<run>/sheeprl"
     # 200 policy steps = 8 Reach episodes of 25 agent steps, counted in simulator steps
     assert [e.env_steps for e in run.episodes] == [50 * (k + 1) for k in range(8)]
     assert all(e.length == 50 and e.success_final is not None for e in run.episodes)
@@ -113,6 +116,18 @@ def test_contract_check_refuses_float_images():
 
     with pytest.raises(TypeError, match="uint8 HWC"):
         ContractCheck(FloatImages())
+
+
+def test_run_json_config_writes_run_folder_paths_as_run():
+    from baselines.dreamerv3.train import portable
+
+    run = Path("/data/runs/x")
+    config = {"a": "/data/runs/x", "b": ["/data/runs/x/sheeprl/v0", "/data/runs/xy"], "c": {"d": 3, "e": "/elsewhere"}}
+    assert portable(config, run) == {
+        "a": "<run>",
+        "b": ["<run>/sheeprl/v0", "/data/runs/xy"],
+        "c": {"d": 3, "e": "/elsewhere"},
+    }
 
 
 def test_presets_are_the_scale_tiers_paper_by_default():
