@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from sold_envs.core import colors, robot, scene, validation
+from sold_envs.core.camera import project_points
 from sold_envs.core.info import build_info
 from sold_envs.core.occlusion import occluded_static_geoms
 from sold_envs.core.rendering import Renderer
@@ -210,6 +211,15 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         size = self.observation_space.shape[0] if size is None else int(size)
         types, ids = self._renderer(camera, size, size, fast=True, segmentation=True).render_objects(self.data)
         return self.labels.label(types, ids)
+
+    def project(self, points: np.ndarray, camera: str | None = None, size: int | None = None) -> np.ndarray:
+        """World points (..., 3), e.g. ``info["grip_pos"]``, -> (..., 2) pixel coordinates (x, y) in the image
+        of ``camera`` (default: the observation camera) at ``size`` (default: the observation size), in the
+        convention of ``sold_envs.core.camera``: pixel ``[r, c]`` has its centre at (c + 0.5, r + 0.5)."""
+        camera = self.camera if camera is None else camera
+        validation.check_choice("camera", camera, [self.model.camera(i).name for i in range(self.model.ncam)])
+        size = self.observation_space.shape[0] if size is None else int(size)
+        return project_points(self.model, self.data, camera, points, size)
 
     def close(self) -> None:
         self._closed = True
