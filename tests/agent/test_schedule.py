@@ -27,3 +27,12 @@ def test_cosine_after_warmup():
 
 def test_no_warmup():
     assert lr_at(0, 2e-4, 0, 100) == pytest.approx(2e-4)
+
+
+def test_the_constant_schedule_warms_up_then_holds_past_the_schedule_end():
+    assert lr_at(0, 4e-4, 250, 2600, "constant") == pytest.approx(4e-4 / 250)
+    assert lr_at(249, 4e-4, 250, 2600, "constant") == pytest.approx(4e-4)
+    assert lr_at(2600, 4e-4, 250, 2600, "constant") == 4e-4  # the cosine would be 0 here
+    assert lr_at(1_000_000, 4e-4, 250, 2600, "constant") == 4e-4
+    with pytest.raises(ValueError, match="schedule"):
+        lr_at(0, 1e-4, 10, 100, "linear")

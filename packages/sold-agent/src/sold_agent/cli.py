@@ -1,5 +1,5 @@
 """The ``sold-agent`` command: ``collect`` random episodes, ``pretrain`` SAVi on them, ``train`` the agent
-online and ``evaluate`` it.
+online, ``evaluate`` it, and ``probe`` how well a SAVi's slots locate the scene's entities.
 
 ``sold-agent COMMAND --help`` lists every flag; presets are chosen with ``--preset paper|small|debug``
 and single fields are overridden by their own flags.
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import tyro
 
+from sold_agent.probe.run import ProbeRun
 from sold_agent.train.evaluate import EvaluateRun
 from sold_agent.train.loop import TrainRun
 from sold_agent.train.pretrain import PretrainRun
@@ -40,6 +41,12 @@ class Collect:
     seed: int = 0
     env_kwargs: str = "{}"
     """JSON object of constructor kwargs, e.g. '{"fast_render": true}'"""
+    policy: str = "random"
+    """what plays the training episodes: 'random' (the paper) or 'thirds' (S3: a third each of random,
+    scripted-oracle and per-step mixed episodes; the eight SOLD tasks and Meta-World); validation stays random"""
+    entities: bool = False
+    """also store the grip site's and the objects' world positions and pixels with every frame (SOLD tasks;
+    what `sold-agent probe` scores slots against)"""
 
 
 def _collect(args: Collect) -> None:
@@ -62,6 +69,8 @@ def _collect(args: Collect) -> None:
         shard_size=args.shard_size,
         episode_steps=args.episode_steps,
         env_kwargs=kwargs,
+        policy=args.policy,
+        entities=args.entities,
     )
     print(
         f"{args.out}: {manifest.episodes['train']} train + {manifest.episodes['val']} val episodes of "
@@ -88,9 +97,15 @@ def _evaluate(args: EvaluateRun) -> None:
     print(json.dumps(evaluate(args)))
 
 
+def _probe(args: ProbeRun) -> None:
+    from sold_agent.probe.run import run_probe
+
+    print(json.dumps(run_probe(args)))
+
+
 def main(argv: list[str] | None = None) -> None:
     args = tyro.extras.subcommand_cli_from_dict(
-        {"collect": Collect, "pretrain": PretrainRun, "train": TrainRun, "evaluate": EvaluateRun},
+        {"collect": Collect, "pretrain": PretrainRun, "train": TrainRun, "evaluate": EvaluateRun, "probe": ProbeRun},
         args=sys.argv[1:] if argv is None else argv,
         prog="sold-agent",
     )
@@ -104,7 +119,9 @@ def main(argv: list[str] | None = None) -> None:
             _pretrain(args)
         elif isinstance(args, TrainRun):
             _train(args)
+        elif isinstance(args, ProbeRun):
+            _probe(args)
         else:
             _evaluate(args)
-    except (DatasetError, CheckpointError, FileExistsError, ValueError, RuntimeError) as error:
+    except (DatasetError, CheckpointError, FileExistsError, FileNotFoundError, ValueError, RuntimeError) as error:
         raise SystemExit(f"sold-agent: error: {error}") from error

@@ -45,6 +45,9 @@ class SAViConfig:
     decode_chunk: int = 0
     # convolutions in channels-last memory layout: same results, much faster oneDNN kernels on CPU (A9)
     channels_last: bool = True
+    # S4 (ours, off in every preset): how gradients pass through slot attention's iterations: 'full' (paper),
+    # 'last' (implicit differentiation) or 'straight_through' (BO-QSA); see SlotAttention.forward
+    slot_gradient: Literal["full", "last", "straight_through"] = "full"
 
     def __post_init__(self) -> None:
         if self.image_size < 8:
@@ -75,6 +78,8 @@ class SAViConfig:
             raise ValueError("slot attention needs at least one iteration")
         if self.decode_chunk < 0:
             raise ValueError("decode_chunk must be >= 0")
+        if self.slot_gradient not in ("full", "last", "straight_through"):
+            raise ValueError(f"slot_gradient must be 'full', 'last' or 'straight_through', got {self.slot_gradient!r}")
 
     @property
     def feature_size(self) -> int:
@@ -94,6 +99,9 @@ class PretrainConfig:
     lr: float = 1e-4
     warmup_steps: int = 2_500  # linear warm-up, per gradient step, starting above 0 (paper)
     schedule_steps: int = 400_000  # cosine annealing reaches 0 here (paper)
+    # after the warm-up: 'cosine' to 0 at schedule_steps (paper), or 'constant' at lr for as long as the run
+    # goes on (ours: a pre-training that is resumed session after session without choosing its end first)
+    schedule: Literal["cosine", "constant"] = "cosine"
     grad_clip: float = 0.05  # global norm (paper)
     log_every: int = 50
     eval_every: int = 2_000
@@ -131,6 +139,8 @@ class PretrainConfig:
             raise ValueError("warmup_steps must lie in [0, schedule_steps)")
         if self.lr <= 0 or self.grad_clip <= 0:
             raise ValueError("lr and grad_clip must be positive")
+        if self.schedule not in ("cosine", "constant"):
+            raise ValueError(f"schedule must be 'cosine' or 'constant', got {self.schedule!r}")
         if self.curriculum:
             starts = [int(stage[0]) for stage in self.curriculum]
             if (

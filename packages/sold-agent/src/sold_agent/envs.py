@@ -80,3 +80,33 @@ def scene_entities(info: dict[str, Any]) -> dict[str, np.ndarray]:
         "rgb": np.asarray(info["object_rgb"][:n], np.float64),
         "goal": np.asarray(info["goal_pos"], np.float64),
     }
+
+
+ENTITIES = 1 + 5  # grip site, then objects 0..4 (sold_envs.core.scene.MAX_OBJECTS; object 0 is the target)
+
+
+def entity_positions(env: gymnasium.Env, info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Where the scene entities are in a SOLD task's current frame: the grip site, then objects 0..4.
+
+    -> world positions (ENTITIES, 3) in metres and their pixels (ENTITIES, 2) (x = column, y = row, pixel
+    [r, c] centred at (c + 0.5, r + 0.5)) in the observation camera at the observation size; rows of absent
+    objects are NaN.
+    """
+    from sold_envs.core.scene import MAX_OBJECTS
+
+    if not has_scene_state(env):
+        raise ValueError(f"{env.spec.id if env.spec else env}: entity positions need one of the eight SOLD tasks")
+    n = int(info["num_objects"])
+    world = np.full((1 + MAX_OBJECTS, 3), np.nan)
+    world[0] = info["grip_pos"]
+    world[1 : 1 + n] = info["object_pos"][:n]
+    pixels = np.full((1 + MAX_OBJECTS, 2), np.nan)
+    pixels[: 1 + n] = env.unwrapped.project(world[: 1 + n])
+    return world, pixels
+
+
+def scripted_policy(env: gymnasium.Env) -> Any:
+    """The env's scripted oracle (``sold_envs.policies``): ``reset()``, then ``policy(info) -> action``."""
+    from sold_envs.policies import scripted_policy as oracle
+
+    return oracle(env)

@@ -34,23 +34,65 @@ def episode_seed(seed: int, split: str, shard: int, episode: int) -> int:
     return int(sequence.generate_state(1)[0])
 
 
-def random_episode(env: Any, seed: int, steps: int, segmentation: bool) -> dict[str, np.ndarray]:
-    """One episode of uniform random actions from ``reset(seed=seed)``, ``steps`` agent steps, replay layout."""
-    obs, _ = env.reset(seed=seed)
+POLICIES = ("random", "thirds")
+"""Collection policies: 'random' (uniform actions, the paper's pre-training data) or 'thirds' (decision S3,
+ours): by episode index, a third each of random episodes, scripted-oracle episodes, and episodes that mix the
+two per step (``episode_kind``)."""
+KINDS = ("random", "scripted", "mixed")
+MIX_PROBABILITY = 0.5  # 'mixed' episodes: chance per step of the scripted action (S3)
+MIX_NOISE = 0.3  # ... plus N(0, 0.3) noise, clipped to the action box
+
+
+def episode_kind(policy: str, index: int) -> str:
+    """What plays episode ``index`` (0-based, within its split) of a dataset collected with ``policy``."""
+    if policy not in POLICIES:
+        raise ValueError(f"policy must be one of {list(POLICIES)}, got {policy!r}")
+    return "random" if policy == "random" else KINDS[index % 3]
+
+
+def play_episode(
+    env: Any, seed: int, steps: int, segmentation: bool, kind: str = "random", entities: bool = False
+) -> dict[str, np.ndarray]:
+    """One episode from ``reset(seed=seed)``, ``steps`` agent steps, in the replay layout.
+
+    ``kind``: 'random' (uniform actions), 'scripted' (the env's oracle) or 'mixed' (per step, with
+    probability MIX_PROBABILITY the oracle's action plus N(0, MIX_NOISE) noise, else a uniform one). Every
+    draw comes from generators seeded with ``seed``. With ``entities`` the episode also holds the entity
+    positions of every frame (``envs.entity_positions``): ``positions`` (T+1, 6, 3) in metres and ``pixels``
+    (T+1, 6, 2), NaN for absent objects.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"episode kind must be one of {list(KINDS)}, got {kind!r}")
+    obs, info = env.reset(seed=seed)
     env.action_space.seed(seed)
+    rng = np.random.default_rng(seed)
+    oracle = envs.scripted_policy(env) if kind != "random" else None
+    if oracle is not None:
+        oracle.reset()
+    low, high = env.action_space.low, env.action_space.high
     action_dim = int(np.prod(env.action_space.shape))
     frames = [obs]
     actions = [np.zeros(action_dim, np.float32)]
     rewards = [0.0]
     masks = [envs.segmentation(env)] if segmentation else []
+    where = [envs.entity_positions(env, info)] if entities else []
     for step in range(steps):
-        action = env.action_space.sample()
-        obs, reward, terminated, truncated, _ = env.step(action)
+        scripted = kind == "scripted" or (kind == "mixed" and rng.random() < MIX_PROBABILITY)
+        if scripted:
+            action = np.asarray(oracle(info), np.float64)
+            if kind == "mixed":
+                action = action + rng.normal(0.0, MIX_NOISE, action.shape)
+            action = np.clip(action, low, high).astype(np.float32)
+        else:
+            action = env.action_space.sample()
+        obs, reward, terminated, truncated, info = env.step(action)
         frames.append(obs)
         actions.append(np.asarray(action, np.float32).reshape(action_dim))
         rewards.append(float(reward))
         if segmentation:
             masks.append(envs.segmentation(env))
+        if entities:
+            where.append(envs.entity_positions(env, info))
         if (terminated or truncated) and step < steps - 1:
             raise DatasetError(f"the episode ended after {step + 1} agent steps, before the {steps} asked for")
     episode = {
@@ -60,16 +102,30 @@ def random_episode(env: Any, seed: int, steps: int, segmentation: bool) -> dict[
     }
     if segmentation:
         episode["segmentation"] = np.stack(masks)
+    if entities:
+        episode["positions"] = np.stack([w for w, _ in where]).astype(np.float32)
+        episode["pixels"] = np.stack([p for _, p in where]).astype(np.float32)
     return episode
+
+
+def random_episode(env: Any, seed: int, steps: int, segmentation: bool) -> dict[str, np.ndarray]:
+    """One episode of uniform random actions (``play_episode`` with kind 'random')."""
+    return play_episode(env, seed, steps, segmentation)
 
 
 def collect_shard(root: str, manifest: Manifest, split: str, index: int) -> int:
     """Collect and write one shard; returns the number of episodes in it. Runs in a worker process."""
     env = envs.make_env(manifest.env_id, **manifest.env_kwargs)
     try:
+        first = index * manifest.shard_size  # the shard's first episode index within its split
         episodes = [
-            random_episode(
-                env, episode_seed(manifest.seed, split, index, i), manifest.episode_steps, manifest.segmentation
+            play_episode(
+                env,
+                episode_seed(manifest.seed, split, index, i),
+                manifest.episode_steps,
+                manifest.segmentation,
+                episode_kind(manifest.policy if split == "train" else "random", first + i),
+                manifest.entities,
             )
             for i in range(manifest.shard_episodes(split, index))
         ]
@@ -84,12 +140,27 @@ def _collect_task(task: tuple[str, Manifest, str, int]) -> int:
     return collect_shard(*task)
 
 
-def probe(env_id: str, env_kwargs: dict[str, Any], steps: int | None, segmentation: bool) -> tuple[int, tuple, int]:
+def check_request(
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    steps: int | None,
+    segmentation: bool,
+    policy: str = "random",
+    entities: bool = False,
+) -> tuple[int, tuple, int]:
     """Make the env once: check the request and read image shape, action size and default length."""
     env = envs.make_env(env_id, **env_kwargs)
     try:
         if segmentation and not envs.has_segmentation(env):
             raise DatasetError(f"{env_id} renders no ground-truth segmentation; drop --segmentation")
+        if entities and not envs.has_scene_state(env):
+            raise DatasetError(f"{env_id} has no scene entities to record (the eight SOLD tasks do); drop --entities")
+        if policy != "random":
+            episode_kind(policy, 0)  # an unknown policy is refused by name
+            try:
+                envs.scripted_policy(env)
+            except ValueError as error:
+                raise DatasetError(f"--policy {policy} needs a scripted policy: {error}") from error
         limit = envs.episode_steps(env)
         steps = 25 if steps is None else steps  # agent.md §13.1: 25 agent steps for every task
         if limit is not None and steps > limit:
@@ -112,8 +183,14 @@ def collect(
     episode_steps: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     progress: bool | None = None,
+    policy: str = "random",
+    entities: bool = False,
 ) -> Manifest:
-    """Collect ``episodes`` training and ``val_episodes`` (default 5 %, at least 1) validation episodes."""
+    """Collect ``episodes`` training and ``val_episodes`` (default 5 %, at least 1) validation episodes.
+
+    ``policy`` plays the training split ('random', or 'thirds': decision S3); validation episodes are always
+    random. ``entities`` records the scene entities' positions with every frame (``play_episode``).
+    """
     if episodes < 1 or shard_size < 1 or workers < 1:
         raise ValueError("--episodes, --shard-size and --workers must be >= 1")
     env_kwargs = dict(env_kwargs or {})
@@ -121,7 +198,7 @@ def collect(
     if val_episodes < 1:
         raise ValueError("--val-episodes must be >= 1 (pre-training scores the validation split)")
     out = Path(out)
-    steps, shape, action_dim = probe(env_id, env_kwargs, episode_steps, segmentation)
+    steps, shape, action_dim = check_request(env_id, env_kwargs, episode_steps, segmentation, policy, entities)
     manifest = Manifest(
         env_id=env_id,
         env_kwargs=env_kwargs,
@@ -132,6 +209,8 @@ def collect(
         segmentation=segmentation,
         image_shape=shape,
         action_dim=action_dim,
+        policy=policy,
+        entities=entities,
     )
     if (out / "manifest.json").exists():
         old = read_manifest(out)

@@ -4,7 +4,8 @@ A dataset directory::
 
     manifest.json            what was collected (env id, kwargs, steps, seed, shard size, split sizes)
     train/shard-00000.npz    frames (E, T+1, H, W, 3) uint8, actions (E, T+1, A) float32, rewards (E, T+1)
-    val/shard-00000.npz      float32, and optionally segmentation (E, T+1, H, W) uint8
+    val/shard-00000.npz      float32, and optionally segmentation (E, T+1, H, W) uint8 and the entities'
+                             positions (E, T+1, 6, 3) and pixels (E, T+1, 6, 2) float32 (grip site, objects 0-4)
 
 Step i of an episode holds frame o_i, the action a_{i-1} that produced it and the reward r_i returned with
 it; step 0 has a zero action and reward (the episode start). Shards are written to a temporary file and
@@ -25,6 +26,7 @@ import numpy as np
 FORMAT = "sold-agent/episodes-v1"
 SPLITS = ("train", "val")
 ARRAYS = ("frames", "actions", "rewards")
+ENTITIES = 6  # grip site + objects 0..4 (sold_agent.envs.ENTITIES)
 
 
 class DatasetError(RuntimeError):
@@ -43,6 +45,10 @@ class Manifest:
     image_shape: tuple[int, int, int]
     action_dim: int
     format: str = FORMAT
+    # what played the training episodes (sold_agent.data.collect.POLICIES; validation is always random) and
+    # whether entity positions were recorded; manifests written before these existed read as the defaults
+    policy: str = "random"
+    entities: bool = False
 
     def num_shards(self, split: str) -> int:
         return -(-self.episodes[split] // self.shard_size)
@@ -113,6 +119,9 @@ def read_shard(path: Path, manifest: Manifest, episodes: int) -> dict[str, np.nd
     }
     if manifest.segmentation:
         expected["segmentation"] = ((episodes, steps, *manifest.image_shape[:2]), np.uint8)
+    if manifest.entities:
+        expected["positions"] = ((episodes, steps, ENTITIES, 3), np.float32)
+        expected["pixels"] = ((episodes, steps, ENTITIES, 2), np.float32)
     for name, (shape, dtype) in expected.items():
         if name not in arrays:
             raise DatasetError(f"shard {path} lacks the array {name!r}")

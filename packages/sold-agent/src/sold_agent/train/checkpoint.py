@@ -53,6 +53,10 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
     return state
 
 
+# fields added after checkpoints were first written: a checkpoint without one was made with this value
+LEGACY_DEFAULTS = {"savi.slot_gradient": "full", "pretrain.schedule": "cosine"}
+
+
 def check_compatible(state: dict[str, Any], kind: str, preset: str, config: dict[str, Any], path: Path) -> None:
     """Refuse a checkpoint of another kind, preset or model configuration, naming what differs."""
     if state.get("kind") != kind:
@@ -62,7 +66,7 @@ def check_compatible(state: dict[str, Any], kind: str, preset: str, config: dict
         problems.append(f"preset {state.get('preset')!r} (this run: {preset!r})")
     saved = state.get("config", {})
     for key in sorted(set(saved) | set(config)):
-        if saved.get(key) != config.get(key):
+        if saved.get(key, LEGACY_DEFAULTS.get(key)) != config.get(key, LEGACY_DEFAULTS.get(key)):
             problems.append(f"{key} {saved.get(key)!r} (this run: {config.get(key)!r})")
     if problems:
         raise CheckpointError(f"{path} was made with a different model: " + "; ".join(problems))

@@ -26,7 +26,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -94,6 +94,23 @@ class PretrainRun:
     image_every: int | None = None
     checkpoint_every: int | None = None
     log_every: int | None = None
+    schedule: Literal["cosine", "constant"] | None = None
+    """after the warm-up: 'cosine' to 0 at --schedule-steps (the presets), or 'constant' (a run that goes on)"""
+    slot_gradient: Literal["full", "last", "straight_through"] | None = None
+    """S4: gradients through every slot-attention iteration ('full', the presets), the last only ('last',
+    implicit differentiation), or the last with a straight-through path to its initial slots (BO-QSA)"""
+    decoder_kernel: int | None = None
+    """SAVi decoder kernel size (the preset's: 5); 3 makes the decoder, most of a step, ~2.5x cheaper"""
+    probe_episodes: int = 0
+    """score the slot probe (`sold-agent probe`) at evaluations on this many probe episodes (0: off; the
+    probe's own seeds, collected once into --probe-data)"""
+    probe_every: int | None = None
+    """probe at every k-th step (a multiple of --eval-every; default: every evaluation)"""
+    probe_data: Path = Path("data/probe")
+    probe_mask_stride: int = 2
+    """decode the held-out probe episodes' masks at every k-th frame (FG-ARI, best-slot share and purity)"""
+    probe_fit_steps: int = 1500
+    """gradient steps of each probe fit"""
     val_episodes: int | None = None
     decode_chunk: int | None = None
     micro_batch: int = 0
@@ -101,14 +118,18 @@ class PretrainRun:
     only: the CNN's BatchNorm would see each part on its own)"""
     max_minutes: float | None = None
     """stop (with a final evaluation, grid and checkpoint) once this much wall time has passed"""
+    max_train_core_hours: float | None = None
+    """stop likewise once the run's training CPU time (process CPU of all its segments, evaluations and probes
+    left out) reaches this many core-hours: levers are compared at equal CPU, whatever shares the machine"""
     progress: bool | None = None
     """tqdm bar: None = only on a terminal"""
 
     def configs(self) -> tuple[SAViConfig, PretrainConfig]:
         chosen = preset(self.preset)
         savi = chosen.savi
-        if self.decode_chunk is not None:
-            savi = dataclasses.replace(savi, decode_chunk=self.decode_chunk)
+        for name in ("decode_chunk", "slot_gradient", "decoder_kernel"):
+            if getattr(self, name) is not None:
+                savi = dataclasses.replace(savi, **{name: getattr(self, name)})
         names = [f.name for f in dataclasses.fields(PretrainConfig)]
         overrides = {n: getattr(self, n) for n in names if getattr(self, n, None) is not None}
         if "seq_len" in overrides or "batch_size" in overrides:  # an explicit window replaces the curriculum
@@ -117,8 +138,14 @@ class PretrainRun:
 
     def target(self) -> PretrainTarget:
         """The autoencoder being pre-trained, at the preset's sizes."""
-        if self.autoencoder == "cnn" and (self.decode_chunk is not None or self.micro_batch):
-            raise ValueError("--decode-chunk and --micro-batch are SAVi options; the CNN autoencoder has neither")
+        savi_only = ("decode_chunk", "slot_gradient", "decoder_kernel")
+        if self.autoencoder == "cnn" and (any(getattr(self, n) is not None for n in savi_only) or self.micro_batch):
+            raise ValueError(
+                "--decode-chunk, --slot-gradient, --decoder-kernel and --micro-batch are SAVi options; "
+                "the CNN autoencoder has none of them"
+            )
+        if self.autoencoder == "cnn" and self.probe_episodes:
+            raise ValueError("--probe-episodes probes SAVi's slots; the CNN autoencoder has none")
         return target_for(self.autoencoder, self.configs()[0])
 
 
@@ -177,6 +204,29 @@ def train_step(
     return loss, grad_norm
 
 
+def frames_up_to(config: PretrainConfig, steps: int) -> int:
+    """Frames (sequences × window) the first ``steps`` gradient steps of ``config`` sample."""
+    total = 0
+    for step in range(steps):
+        frames, batch = config.window_at(step)
+        total += frames * batch
+    return total
+
+
+def _probe_and_report(
+    model: nn.Module, probe: Any, device: torch.device, run: PretrainRun, out: Path, step: int
+) -> dict[str, float]:
+    """The slot probe of issue 18 on the current SAVi: flat probe/* metrics; probe.json and probe.png in out."""
+    from sold_agent.probe.report import probe_picture
+    from sold_agent.probe.run import flat_metrics, score_savi
+
+    scores, fit = score_savi(model, probe, device, run.probe_mask_stride, run.seed, run.probe_fit_steps)
+    (out / "probe.json").write_text(json.dumps({"step": step, **scores}, indent=2) + "\n")
+    title = f"{probe.env_id}, step {step}: set probe on {int(probe.held_out.sum())} held-out episodes"
+    probe_picture(probe.frames[probe.held_out], fit, scores, title, out / "probe.png")
+    return flat_metrics(scores)
+
+
 def pretrain(run: PretrainRun) -> dict[str, float]:
     """Run (or resume) pre-training up to ``run.steps`` gradient steps; returns the last evaluation."""
     savi_config, train_config = run.configs()
@@ -212,6 +262,9 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     model = target.build().to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=train_config.lr)
     start, best = 0, math.inf
+    # process CPU seconds (all of it, and the part spent on evaluations and probes) and frames sampled in the
+    # earlier segments of this run
+    cpu_before, eval_cpu, frames_before = 0.0, 0.0, 0
     if run.resume:
         state = load_checkpoint(out / "checkpoints" / "latest.pt", map_location=device)
         if state.get("kind") == "pretrain" and autoencoder_of(state) != target.name:
@@ -224,6 +277,9 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         optimizer.load_state_dict(state["optimizer"])
         restore_rng(state["rng"], generator)
         start, best = int(state["step"]), float(state["extra"]["best_val"])
+        cpu_before = float(state["extra"].get("cpu_seconds", 0.0))
+        eval_cpu = float(state["extra"].get("eval_cpu_seconds", 0.0))
+        frames_before = int(state["extra"].get("frames_seen", frames_up_to(train_config, start)))
         if start >= run.steps:
             print(f"{out}: already at step {start} >= --steps {run.steps}; nothing to do")
     resolved = {
@@ -250,7 +306,26 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         "env_kwargs": manifest.env_kwargs,
         "episode_steps": manifest.episode_steps,
         "train_episodes": len(train_set),
+        # what the probe needs to check that its seeds are not the pre-training data's
+        "seed": manifest.seed,
+        "shard_size": manifest.shard_size,
+        "episodes": dict(manifest.episodes),
+        "policy": manifest.policy,
     }
+    probe = None
+    if run.probe_episodes:
+        if run.probe_mask_stride < 1:
+            raise ValueError(f"--probe-mask-stride must be >= 1, got {run.probe_mask_stride}")
+        from sold_agent.probe.episodes import probe_episodes
+
+        probe = probe_episodes(
+            manifest.env_id, run.probe_episodes, run.probe_data, manifest.episode_steps, manifest.env_kwargs
+        )
+    probe_every = run.probe_every or train_config.eval_every
+    if probe_every % train_config.eval_every:
+        raise ValueError(f"--probe-every {probe_every} is not a multiple of --eval-every {train_config.eval_every}")
+    cpu_start = time.process_time()
+    frames_seen = frames_before
     log = MetricsLog(out, tensorboard=run.tensorboard)
     last_eval: dict[str, float] = {}
     running, count, busy = 0.0, 0, 0.0
@@ -265,14 +340,19 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     try:
         for step in range(start, run.steps):
             tick = time.perf_counter()
-            lr = lr_at(step, train_config.lr, train_config.warmup_steps, train_config.schedule_steps)
+            lr = lr_at(
+                step, train_config.lr, train_config.warmup_steps, train_config.schedule_steps, train_config.schedule
+            )
             for group in optimizer.param_groups:
                 group["lr"] = lr
             frames, batch = train_config.window_at(step)  # S1 curriculum
             images = to_float_images(train_set.sample(batch, frames, generator))
             loss, grad_norm = train_step(model, optimizer, images.to(device), train_config.grad_clip, run.micro_batch)
+            frames_seen += frames * batch
             done = step + 1
-            final = done == run.steps or (deadline is not None and time.monotonic() >= deadline)
+            train_cpu = cpu_before + time.process_time() - cpu_start - eval_cpu
+            out_of_cpu = run.max_train_core_hours is not None and train_cpu >= 3600.0 * run.max_train_core_hours
+            final = done == run.steps or (deadline is not None and time.monotonic() >= deadline) or out_of_cpu
             running, count = running + loss, count + 1
             busy += time.perf_counter() - tick
             bar.update(1)
@@ -285,16 +365,31 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                         "gradients/autoencoder": grad_norm,
                         "train/seconds_per_step": busy / count,
                         "train/seq_len": float(frames),
+                        "cpu/core_hours": (cpu_before + time.process_time() - cpu_start) / 3600.0,
+                        "cpu/train_core_hours": (cpu_before + time.process_time() - cpu_start - eval_cpu) / 3600.0,
+                        "data/frames_seen": float(frames_seen),
                     },
                 )
                 running, count, busy = 0.0, 0, 0.0
             improved = False
             if done % train_config.eval_every == 0 or final:
+                eval_start = time.process_time()
                 last_eval = target.evaluate(model, val_frames, val_seg, train_config.batch_size, device)
+                if probe is not None and (done % probe_every == 0 or final):
+                    last_eval.update(_probe_and_report(model, probe, device, run, out, done))
+                eval_cpu += time.process_time() - eval_start
+                last_eval["cpu/core_hours"] = (cpu_before + time.process_time() - cpu_start) / 3600.0
+                # without evaluations and probes: what the levers of issue 18 are compared at
+                last_eval["cpu/train_core_hours"] = (cpu_before + time.process_time() - cpu_start - eval_cpu) / 3600.0
+                last_eval["data/frames_seen"] = float(frames_seen)
                 log.log(done, last_eval)
                 improved = last_eval["val/reconstruction_loss"] < best
                 best = min(best, last_eval["val/reconstruction_loss"])
-                shown = "  ".join(f"{k.split('/')[1]} {v:.4f}" for k, v in last_eval.items() if "_frame_" not in k)
+                shown = "  ".join(
+                    f"{k.split('/')[1]} {v:.4f}"
+                    for k, v in last_eval.items()
+                    if "_frame_" not in k and "frames" not in k
+                )
                 bar.write(f"step {done}/{run.steps}  lr {lr:.2e}  {shown}", file=sys.stdout)
             if done % train_config.image_every == 0 or final:
                 grid = target.grid(model, val_frames[0], device)
@@ -310,14 +405,25 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                     "model": model.state_dict(),
                     "optimizer": optimizer.state_dict(),
                     "rng": rng_state(generator),
-                    "extra": {"best_val": best, "data": data},
+                    "extra": {
+                        "best_val": best,
+                        "data": data,
+                        "cpu_seconds": cpu_before + time.process_time() - cpu_start,
+                        "eval_cpu_seconds": eval_cpu,
+                        "frames_seen": frames_seen,
+                    },
                 }
                 if done % train_config.checkpoint_every == 0 or final:
                     save_checkpoint(out / "checkpoints" / "latest.pt", state)
                 if improved:
                     save_checkpoint(out / "checkpoints" / "best.pt", state)
             if final and done < run.steps:
-                bar.write(f"--max-minutes {run.max_minutes} reached at step {done}; `--resume` continues")
+                limit = (
+                    f"--max-train-core-hours {run.max_train_core_hours}"
+                    if out_of_cpu
+                    else f"--max-minutes {run.max_minutes}"
+                )
+                bar.write(f"{limit} reached at step {done}; `--resume` continues")
                 break
     except KeyboardInterrupt:
         bar.write(f"interrupted; `--resume` continues from the last checkpoint in {out / 'checkpoints'}")

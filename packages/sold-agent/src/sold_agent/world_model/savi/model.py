@@ -89,7 +89,7 @@ class SAVi(nn.Module):
         all_slots, all_attention = [], []
         for step in range(t):
             iterations = self.config.iterations_first if first and step == 0 else self.config.iterations
-            slots, attention = self.corrector(keys[step], values[step], slots, iterations)
+            slots, attention = self.corrector(keys[step], values[step], slots, iterations, self.config.slot_gradient)
             all_slots.append(slots)
             all_attention.append(attention)
             if step < t - 1:

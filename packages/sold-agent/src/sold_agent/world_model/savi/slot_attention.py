@@ -8,6 +8,7 @@ import torch
 from torch import nn
 
 EPS = 1e-8  # added to the slot-softmax before the per-slot renormalisation (reference)
+GRADIENTS = ("full", "last", "straight_through")
 
 
 class SlotAttention(nn.Module):
@@ -30,15 +31,32 @@ class SlotAttention(nn.Module):
         return self.to_k(x), self.to_v(x)
 
     def forward(
-        self, keys: torch.Tensor, values: torch.Tensor, slots: torch.Tensor, iterations: int
+        self,
+        keys: torch.Tensor,
+        values: torch.Tensor,
+        slots: torch.Tensor,
+        iterations: int,
+        gradient: str = "full",
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """keys, values (B, L, D), slots (B, N, D) -> slots (B, N, D), attention (B, N, L) of the last iteration.
 
-        The attention sums to 1 over the slots at every location (before the eps).
+        The attention sums to 1 over the slots at every location (before the eps). ``gradient`` (decision S4):
+        'full' backpropagates through every iteration (the paper); 'last' detaches the slots before the last
+        iteration, so gradients pass through that one only (implicit differentiation, Chang et al. 2022);
+        'straight_through' also detaches them but adds ``init − init.detach()``, so the gradient of the last
+        iteration's input reaches the slots this call started from (BO-QSA, Jia et al., ICLR 2023). With one
+        iteration the three are the same.
         """
+        if gradient not in GRADIENTS:
+            raise ValueError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
         batch, num_slots, dim = slots.shape
+        initial = slots
         attn = slots.new_empty(0)
-        for _ in range(iterations):
+        for iteration in range(iterations):
+            if iteration == iterations - 1 and iterations > 1 and gradient != "full":
+                slots = slots.detach()
+                if gradient == "straight_through":
+                    slots = slots + initial - initial.detach()
             previous = slots
             q = self.to_q(self.norm_slots(slots))
             logits = torch.einsum("bnd,bld->bnl", q, keys) * self.scale
