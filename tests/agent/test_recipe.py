@@ -14,6 +14,7 @@ from sold_agent.agent import SOLDAgent, imagination_starts
 from sold_agent.behavior.imagination import imagine
 from sold_agent.behavior.losses import actor_loss, critic_loss
 from sold_agent.config import LearnConfig, preset
+from sold_agent.data.offline import to_float_images
 from sold_agent.data.replay import ReplayBuffer, Window
 from sold_agent.nn.distributions import TwoHot, symmetric_bins
 from sold_agent.world_model.dynamics import OCVPSeq
@@ -65,6 +66,9 @@ def test_paper_preset_keeps_the_paper_recipe_and_small_has_the_cpu_one():
     assert preset("small", "cnn").learn.finetune_autoencoder  # the CNN is always trained online
     with pytest.raises(ValueError, match="slot cache needs a frozen SAVi"):
         LearnConfig(autoencoder="cnn", cached_slots=True)
+    # issue 20, item 2: the cache would silently freeze a SAVi that is meant to be fine-tuned
+    with pytest.raises(ValueError, match=r"cached_slots=True.*finetune_autoencoder=True"):
+        LearnConfig(cached_slots=True, finetune_autoencoder=True)
 
 
 # ---------------------------------------------------------------- R3: imagination starts
@@ -223,6 +227,26 @@ def test_slot_cache_updates_never_run_the_autoencoder():
     assert "gradients/dynamics_pre_clip" in metrics and "dynamics/open_loop_mse_03" in metrics
     with pytest.raises(ValueError, match="window has none"):
         agent.train_step(window(2, 5))
+
+
+def test_with_the_slot_cache_the_report_draws_the_cached_slots():
+    """Issue 20, item 3: the PNGs showed slots re-encoded from the window's first frame, not the cached ones."""
+    torch.manual_seed(0)
+    chosen = preset("debug")
+    chosen = dataclasses.replace(
+        chosen, learn=dataclasses.replace(chosen.learn, cached_slots=True, finetune_autoencoder=False)
+    )
+    agent = SOLDAgent(chosen, action_dim=4)
+    batch = window(1, chosen.learn.seq_len, (chosen.savi.num_slots, chosen.savi.slot_dim))
+    images = to_float_images(torch.as_tensor(batch.obs[:1]))
+    slots, decoded, which = agent.report_slots(batch, images)
+    assert torch.equal(slots, torch.as_tensor(batch.slots[:1])) and which.startswith("cached slots")
+    assert torch.equal(decoded.masks, agent.autoencoder.decode(slots).masks)
+    assert not torch.allclose(slots, agent.autoencoder(images).slots)  # re-encoding would draw other slots
+    pictures = agent.report(batch)
+    assert "autoencoder_reconstruction" in pictures and "actor_attention" in pictures
+    plain = SOLDAgent(preset("debug"), action_dim=4)
+    assert plain.report_slots(batch, images)[2] == "slots encoded from the window's first frame"
 
 
 def test_behaviour_waits_for_the_world_model():

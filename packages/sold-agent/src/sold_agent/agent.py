@@ -334,6 +334,17 @@ class SOLDAgent(nn.Module):
     # ---------------------------------------------------------------- visualisations
 
     @torch.no_grad()
+    def report_slots(self, window: Window, images: torch.Tensor) -> tuple[torch.Tensor, Any, str]:
+        """The slots the report draws for the first sequence (1, T, N, D), their decoding, and which they are:
+        with the slot cache (R2) the cached slots, which the models trained on (computed while acting, from
+        the episode start); otherwise the window re-encoded from its first frame, as an update encodes it."""
+        if self.uses_slot_cache and window.slots is not None:
+            slots = torch.as_tensor(window.slots[:1], device=self.device)
+            return slots, self.autoencoder.decode(slots), "cached slots (computed while acting, as the models see them)"
+        out = self.autoencoder(images)
+        return out.slots, out.decoded, "slots encoded from the window's first frame"
+
+    @torch.no_grad()
     def report(self, window: Window) -> dict[str, np.ndarray]:
         """PNG-ready images (agent.md §11.6) for the first sequence of a replay window; none for state slots,
         which have no decoder to draw with."""
@@ -346,38 +357,37 @@ class SOLDAgent(nn.Module):
         c, h = learn.context, learn.horizon
         images = to_float_images(torch.as_tensor(window.obs[:1], device=self.device))
         actions = torch.as_tensor(window.action[:1], device=self.device)
-        out = self.autoencoder(images)
-        d = out.decoded
+        slots, d, which = self.report_slots(window, images)
         n = d.masks.shape[2]
         slot_rows = [(f"slot {k}", d.rgbs[0, :, k] * d.masks[0, :, k]) for k in range(n)]
         result = {
             "autoencoder_reconstruction": image_rows(
                 [("input", images[0]), ("recon", d.reconstruction[0]), ("masks", overlay(d.masks[0])), *slot_rows],
-                "SAVi decomposition of a replay window",
+                f"SAVi decomposition of a replay window: {which}",
             )
         }
-        predicted = self.dynamics.rollout(out.slots, actions[:, 1:], steps=h, num_context=c)
-        p = self.autoencoder.decode(torch.cat([out.slots[:, :c], predicted], dim=1))
+        predicted = self.dynamics.rollout(slots, actions[:, 1:], steps=h, num_context=c)
+        p = self.autoencoder.decode(torch.cat([slots[:, :c], predicted], dim=1))
         ticks = [f"T={i}" + ("" if i >= c else " ctx") for i in range(c + h)]
         result["dynamics_prediction"] = image_rows(
             [("truth", images[0]), ("predicted", p.reconstruction[0]), ("masks", overlay(p.masks[0]))],
             f"open-loop dynamics: {c} context frames, then {h} predicted",
             [ticks, [], []],
         )
-        dist = self.reward(out.slots)
+        dist = self.reward(slots)
         truth = [f"r={v:.2f}" for v in window.reward[0].tolist()]
         guess = [f"r^={v:.2f}" for v in dist.mean[0, :, 0].tolist()]
         result["reward_prediction"] = image_rows(
             [("truth", images[0]), ("recon", d.reconstruction[0])], "reward: true / predicted", [truth, guess]
         )
         extra = 1 + self.preset.sat.registers
-        _, weights = self.reward.sat(out.slots, need_weights=True)
-        w = slot_attention_weights(weights, out.slots.shape[1], n, extra)[0]
+        _, weights = self.reward.sat(slots, need_weights=True)
+        w = slot_attention_weights(weights, slots.shape[1], n, extra)[0]
         result["reward_predictor_attention"] = image_rows(
             attention_rows(d.reconstruction[0], d.rgbs[0], d.masks[0], w), "reward model: attention rollout"
         )
         rollout = imagine(
-            self.dynamics, self.actor, out.slots[:, :c], actions[:, 1:c], h, learn.actor_window, learn.clamp_actions
+            self.dynamics, self.actor, slots[:, :c], actions[:, 1:c], h, learn.actor_window, learn.clamp_actions
         )
         q = self.autoencoder.decode(rollout.slots)
         _, weights = self.actor.sat(rollout.slots, need_weights=True)

@@ -245,6 +245,12 @@ class LearnConfig:
             raise ValueError("behavior_after, imagine_starts and actor_window must be >= 0")
         if self.autoencoder == "cnn" and self.cached_slots:
             raise ValueError("the slot cache needs a frozen SAVi; the CNN autoencoder is trained online")
+        if self.cached_slots and self.finetune_autoencoder:
+            # the cached slots are read instead of running SAVi, so a fine-tuned SAVi would silently stay frozen
+            raise ValueError(
+                "cached_slots=True (R2, the slot cache) reads slots computed while acting and never runs SAVi in "
+                "an update, so finetune_autoencoder=True (A3) would leave SAVi frozen: turn one of them off"
+            )
 
 
 @dataclass(frozen=True)
