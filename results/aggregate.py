@@ -105,8 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     for preset, all_runs in split_by_preset(runs).items():
         try:
             preset_runs, comparability = select_comparable(all_runs, mixed_budgets=args.mixed_budgets)
+            variants = [n.split(": ", 1)[1] for n in collected.variants if n.startswith(f"preset {preset}: ")]
             table = build_table(preset_runs, paper, preset, reps=args.reps, seed=args.seed,
-                                include_short=args.include_short, notes=comparability)  # fmt: skip
+                                include_short=args.include_short, notes=[*variants, *comparability])  # fmt: skip
         except AggregationError as error:
             print(f"error: preset {preset!r}: {error}", file=sys.stderr)
             return 1

@@ -29,6 +29,7 @@ class Collected:
 
     runs: list[Run] = field(default_factory=list)
     skipped: list[tuple[str, str]] = field(default_factory=list)
+    variants: list[str] = field(default_factory=list)  # what tells the variants of a method apart
 
 
 def preset_of(run: Run) -> str:
@@ -70,8 +71,60 @@ def load_runs(paths: list[str | Path], skip_invalid: bool = False) -> Collected:
             if not skip_invalid:
                 raise AggregationError(f"malformed run: {error}") from error
             collected.skipped.append((str(run_dir), str(error)))
+    collected.variants = label_variants(collected.runs)
     check_no_duplicates(collected.runs)
     return collected
+
+
+# config entries that tell runs of one variant apart (seed, task, budget, where it ran and wrote, which
+# pre-trained checkpoint of its task it loaded), not variants of a method: they never make a variant
+NOT_VARIANT = ("seed", "env", "env_id", "steps", "out", "device", "savi_checkpoint", "cnn_checkpoint", "resume")
+SHOWN_DIFFERENCES = 2  # config entries named in a variant's label; the notes name them all
+
+
+def _flat(config: dict, prefix: str = "") -> dict[str, str]:
+    out: dict[str, str] = {}
+    for key, value in config.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{name}."))
+        elif name not in NOT_VARIANT:
+            out[name] = json.dumps(value, sort_keys=True)
+    return out
+
+
+def label_variants(runs: list[Run]) -> list[str]:
+    """Runs of one method and preset whose recorded configs differ (outside ``NOT_VARIANT``) are variants:
+    each gets the method label ``method [key=value, ...]`` naming what differs from the other variants, so
+    that they keep apart in the tables. -> one note per variant with every entry that differs."""
+    groups: dict[tuple[str, str], list[Run]] = defaultdict(list)
+    for run in runs:
+        if not is_bound(run):
+            groups[(preset_of(run), run.info.method)].append(run)
+    notes = []
+    for (preset, method), group in sorted(groups.items()):
+        flats = {id(run): _flat(run.info.config) for run in group}
+        signatures = {id(run): json.dumps(flats[id(run)], sort_keys=True) for run in group}
+        distinct = sorted(set(signatures.values()))
+        if len(distinct) < 2:
+            continue
+        by_signature = {sig: next(flats[id(r)] for r in group if signatures[id(r)] == sig) for sig in distinct}
+        keys = sorted(set().union(*by_signature.values()))
+        differing = [k for k in keys if len({config.get(k) for config in by_signature.values()}) > 1]
+        labels: dict[str, str] = {}
+        for sig, config in by_signature.items():
+            shown = ", ".join(f"{k}={config.get(k, 'unset')}" for k in differing[:SHOWN_DIFFERENCES])
+            more = len(differing) - SHOWN_DIFFERENCES
+            label = f"{method} [{shown}{f', +{more} more' if more > 0 else ''}]"
+            while label in labels.values():
+                label += "'"
+            labels[sig] = label
+            paths = sorted(relative_path(r.path) for r in group if signatures[id(r)] == sig)
+            every = "; ".join(f"{k}={config.get(k, 'unset')}" for k in differing)
+            notes.append(f"preset {preset}: {label} is {', '.join(paths)}: {every}")
+        for run in group:
+            run.info.method = labels[signatures[id(run)]]
+    return notes
 
 
 def run_key(run: Run) -> tuple[str, str, str, int]:
@@ -81,7 +134,8 @@ def run_key(run: Run) -> tuple[str, str, str, int]:
 
 
 def check_no_duplicates(runs: list[Run]) -> None:
-    """Refuse two runs with the same ``(preset, method, env_id, seed)``."""
+    """Refuse two runs with the same ``(preset, method, env_id, seed)`` (after ``label_variants``: the same
+    config too)."""
     seen: dict[tuple[str, str, str, int], Run] = {}
     for run in runs:
         key = run_key(run)

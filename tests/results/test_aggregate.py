@@ -47,6 +47,7 @@ def make_run(
     pretrain: int = 0,
     protocol: EvalProtocol | None = None,
     device: str = "cpu",
+    config: dict | None = None,
 ) -> Path:
     """A run whose last three evaluations (the pooled FINAL_EVALS) each have final success ``success`` (%).
 
@@ -65,8 +66,8 @@ def make_run(
             episode_length=25,
             observation_shape=[64, 64, 3],
             budget_env_steps=budget,
-            config={},
-            config_sha256=config_sha256({}),
+            config=config or {},
+            config_sha256=config_sha256(config or {}),
             sold_envs_version="0.1.0",
             preset=preset,
             pretrain_env_steps=pretrain,
@@ -218,6 +219,36 @@ def test_not_a_run_and_duplicates_are_errors(tmp_path: Path, capsys) -> None:
     assert main([str(a), str(b), "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err
     assert "duplicate run" in err and str(a) in err and str(b) in err
+
+
+def test_runs_of_one_method_with_different_configs_are_variants_labelled_by_what_differs(tmp_path, capsys) -> None:
+    """Issue 20, item 6: results/sold_small_cpu and results/sold_cpu_recipe are two recipes of sold, seed 0."""
+    old, new = {"learn": {"cached_slots": False}, "seed": 0}, {"learn": {"cached_slots": True}, "seed": 0}
+    a = make_run(tmp_path / "before", "sold", SPECIFIC[0], 0, 10, config=old)
+    b = make_run(tmp_path / "after", "sold", SPECIFIC[0], 0, 90, config=new)
+    c = make_run(tmp_path / "after", "sold", SPECIFIC[0], 1, 70, config={**new, "seed": 1})  # a seed: no variant
+    out = tmp_path / "out"
+    assert main([str(a), str(b), str(c), "--out", str(out), "--no-plots", "--reps", str(REPS)]) == 0
+    summary = json.loads((out / "summary.json").read_text())["presets"]["small"]
+    assert summary["methods"] == ["sold [learn.cached_slots=false]", "sold [learn.cached_slots=true]"]
+    assert any("sold [learn.cached_slots=true] is " in n and "seed1" in n for n in summary["notes"])
+    cells = {(r["method"], r["env_id"]): r for r in summary["cells"] if r["env_id"] == SPECIFIC[0]}
+    assert cells[("sold [learn.cached_slots=true]", SPECIFIC[0])]["n_seeds"] == 2
+    assert cells[("sold [learn.cached_slots=false]", SPECIFIC[0])]["n_seeds"] == 1
+    # the same config twice is still a duplicate, named by both files
+    d = make_run(tmp_path / "again", "sold", SPECIFIC[0], 0, 50, config=new)
+    assert main([str(b), str(d), "--out", str(tmp_path / "out2"), "--no-plots"]) == 1
+    err = capsys.readouterr().err
+    assert "duplicate run" in err and str(b) in err and str(d) in err
+
+
+def test_the_committed_results_aggregate(tmp_path: Path) -> None:
+    """``python -m results.aggregate results`` over the whole committed tree (it refused a duplicate before)."""
+    assert main([str(ROOT / "results"), "--out", str(tmp_path / "out"), "--no-plots", "--reps", str(REPS),
+                 "--mixed-budgets"]) == 0  # fmt: skip
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    methods = summary["presets"]["small"]["methods"]
+    assert sum(m.startswith("sold [") for m in methods) == 2, methods
 
 
 def test_presets_never_share_a_table(tmp_path: Path) -> None:
