@@ -108,3 +108,33 @@ def test_train_and_evaluate_commands_are_wired(tmp_path):
     assert done.returncode == 0 and "--autoencoder" in done.stdout and "{savi,cnn}" in done.stdout
     done = sold_agent("evaluate", str(tmp_path / "nothing"))
     assert done.returncode != 0 and "no checkpoint at" in done.stderr
+
+
+def _one_line_refusal(done, *needles: str) -> None:
+    """Issue 20, item 8: a bad value the user passed is one line on stderr, exit status 2, no traceback."""
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2, done.stderr
+    assert len(lines) == 1 and lines[0].startswith("sold-agent: error: "), done.stderr
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def test_bad_input_is_one_line_exit_2_and_leaves_no_run_folder(tmp_path):
+    out = tmp_path / "run"
+    done = sold_agent("train", "--env", "SOLD/Nope-v0", "--preset", "debug", "--out", str(out))
+    _one_line_refusal(done, "--env", "unknown environment id 'SOLD/Nope-v0'", "SOLD/ReachSpecific-v0")
+    assert not out.exists()
+    corrupt = tmp_path / "savi.pt"
+    corrupt.write_bytes(b"not a checkpoint")
+    done = sold_agent(
+        "train", "--env", "SOLD/ReachSpecific-v0", "--preset", "debug", "--savi", str(corrupt), "--out", str(out)
+    )
+    _one_line_refusal(done, str(corrupt), "corrupt", "--savi")
+    assert "resume" not in done.stderr and not out.exists()  # advice for --savi, not for --resume
+    done = sold_agent("collect", "--env", "SOLD/Nope-v0", "--episodes", "1", "--out", str(tmp_path / "a"))
+    _one_line_refusal(done, "--env", "SOLD/Nope-v0")
+    assert not (tmp_path / "a").exists()
+    done = sold_agent("probe", str(tmp_path / "missing.pt"))
+    _one_line_refusal(done, "does not exist")
+    done = sold_agent("pretrain", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "p"), "--steps", "1")
+    _one_line_refusal(done, "no manifest.json")

@@ -111,6 +111,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     from sold_agent.data.episodes import DatasetError
     from sold_agent.train.checkpoint import CheckpointError
+    from sold_envs import UnknownEnvError
 
     try:
         if isinstance(args, Collect):
@@ -123,5 +124,13 @@ def main(argv: list[str] | None = None) -> None:
             _probe(args)
         else:
             _evaluate(args)
+    except UnknownEnvError as error:  # the id came from --env (or a checkpoint's record of it)
+        _refuse(f"--env: {error}")
     except (DatasetError, CheckpointError, FileExistsError, FileNotFoundError, ValueError, RuntimeError) as error:
-        raise SystemExit(f"sold-agent: error: {error}") from error
+        _refuse(str(error))
+
+
+def _refuse(message: str) -> None:
+    """An error about what the user passed: one line on stderr, exit status 2 (as argparse's usage errors)."""
+    print(f"sold-agent: error: {' '.join(message.split())}", file=sys.stderr)
+    raise SystemExit(2)

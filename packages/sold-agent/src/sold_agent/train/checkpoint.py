@@ -36,8 +36,14 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Load a checkpoint; a truncated or corrupt file raises CheckpointError (the file is left as it is)."""
+RESUME_ADVICE = "resume from another checkpoint (e.g. checkpoints/best.pt) or start a new run directory"
+
+
+def load_checkpoint(
+    path: Path, map_location: str | torch.device = "cpu", advice: str = RESUME_ADVICE
+) -> dict[str, Any]:
+    """Load a checkpoint; a truncated or corrupt file raises CheckpointError (the file is left as it is) that
+    ends with ``advice``: what to do instead (the default is for ``--resume``)."""
     path = Path(path)
     if not path.exists():
         raise CheckpointError(f"no checkpoint at {path}")
@@ -45,8 +51,7 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
         state = torch.load(path, map_location=map_location, weights_only=True)
     except (RuntimeError, EOFError, OSError, ValueError, pickle.UnpicklingError, zipfile.BadZipFile) as error:
         raise CheckpointError(
-            f"{path} is corrupt or truncated ({type(error).__name__}: {error}). It was left in place; "
-            "resume from another checkpoint (e.g. checkpoints/best.pt) or start a new run directory"
+            f"{path} is corrupt or truncated ({type(error).__name__}: {error}). It was left in place; {advice}"
         ) from error
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise CheckpointError(f"{path} is not a {FORMAT} checkpoint")

@@ -88,10 +88,14 @@ def method_name(run: TrainRun) -> str:
     return {"savi": "sold", "cnn": "sold-wo-oce", "state": "sold-state"}[run.autoencoder]
 
 
-def _run_dir(run: TrainRun) -> Path:
+def _run_path(run: TrainRun) -> Path:
     from sold_envs.protocol import run_dir_for
 
-    out = Path(run.out) if run.out else run_dir_for("runs", method_name(run), run.env, run.seed)
+    return Path(run.out) if run.out else run_dir_for("runs", method_name(run), run.env, run.seed)
+
+
+def _run_dir(run: TrainRun) -> Path:
+    out = _run_path(run)
     if run.resume:
         if not (out / "checkpoints" / "latest.pt").exists():
             raise CheckpointError(f"--resume: {out} has no checkpoints/latest.pt")
@@ -253,8 +257,6 @@ class OnlineLoop:
     ``log``. Everything a resumed run needs is in ``checkpoint``."""
 
     def __init__(self, run: TrainRun) -> None:
-        from sold_envs.protocol import EpisodeRecorder, RunWriter
-
         if run.steps < 1:
             raise ValueError("--steps must be >= 1")
         check_autoencoder_flags(run)
@@ -264,7 +266,26 @@ class OnlineLoop:
         device = resolve_device(run.device)
         self.env = envs.make_env(run.env)
         self.eval_env = envs.make_env(run.env)
+        existed = _run_path(run).exists()
         self.out = out = _run_dir(run)
+        try:
+            self._start(run, chosen, device)
+        except Exception:
+            self.env.close()
+            self.eval_env.close()
+            # a failed start (a bad --savi, say) leaves no run folder behind, unless it already holds work
+            # (a pre-training run first) or was the user's own folder before
+            if not run.resume and not existed and out.exists():
+                kept = [p for p in out.rglob("*") if p.is_file() and p.name != "config.json"]
+                if not kept:
+                    shutil.rmtree(out)
+            raise
+
+    def _start(self, run: TrainRun, chosen: Any, device: torch.device) -> None:
+        """Everything of __init__ after the run folder exists: agent, autoencoder, replay, records, progress."""
+        from sold_envs.protocol import EpisodeRecorder, RunWriter
+
+        out = self.out
         action_dim = int(np.prod(self.env.action_space.shape))
         random.seed(run.seed)
         torch.manual_seed(run.seed)

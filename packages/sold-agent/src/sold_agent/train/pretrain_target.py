@@ -77,7 +77,12 @@ def autoencoder_of(state: dict[str, Any]) -> str:
 def read_pretrained(path: Path, autoencoder: str, device: str | torch.device = "cpu") -> dict[str, Any]:
     """The state of a `sold-agent pretrain` checkpoint of ``autoencoder`` ('savi' or 'cnn'). A checkpoint of
     another kind (a train run's, or the other autoencoder's) is refused, naming both."""
-    state = load_checkpoint(Path(path), map_location=device)
+    flag = {"savi": "--savi", "cnn": "--cnn"}.get(autoencoder, "--savi")
+    advice = (
+        f"pass {flag} another `sold-agent pretrain` checkpoint (its run's checkpoints/best.pt or latest.pt), or "
+        f"leave {flag} out to pre-train one first"
+    )
+    state = load_checkpoint(Path(path), map_location=device, advice=advice)
     if state.get("kind") != "pretrain":
         raise CheckpointError(
             f"{path} is a {state.get('kind')!r} checkpoint, not a {LABELS.get(autoencoder, autoencoder)} "
