@@ -225,7 +225,8 @@ def test_the_cnn_autoencoder_pretrains_with_savis_recipe_and_learns(tiny_data, t
     """`pretrain --autoencoder cnn` (agent.md §13.2, last bullet): SAVi's windows, curriculum, schedule and
     cadence; reconstruction loss instead of FG-ARI; a checkpoint that names its autoencoder."""
     from sold_agent.train import pretrain as pretrain_module
-    from sold_agent.train.pretrain_target import autoencoder_of, load_pretrained
+    from sold_agent.train.pretrain_target import autoencoder_of
+    from sold_agent.train.pretrained import load_pretrained
 
     monkeypatch.setattr(pretrain_module, "preset", with_curriculum)
     drawn = {"savi": [], "cnn": []}

@@ -283,11 +283,11 @@ def test_a_wo_oce_run_from_before_the_pretrained_cnn_resumes_as_scratch(tmp_path
 
 
 def test_default_run_directories_keep_the_two_methods_apart(tmp_path, monkeypatch):
-    from sold_agent.train.loop import _run_dir
+    from sold_agent.train.run import run_dir
 
     monkeypatch.chdir(tmp_path)
-    sold = _run_dir(TrainRun(env=ENV, seed=1))
-    ablation = _run_dir(TrainRun(env=ENV, seed=1, autoencoder="cnn"))
+    sold = run_dir(TrainRun(env=ENV, seed=1))
+    ablation = run_dir(TrainRun(env=ENV, seed=1, autoencoder="cnn"))
     assert sold == tmp_path.joinpath("runs/sold/SOLD-ReachSpecific-v0/seed1").relative_to(tmp_path)
     assert ablation.parts[:2] == ("runs", "sold-wo-oce") and ablation.is_dir()
 

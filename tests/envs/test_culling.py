@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sold_envs.core import occlusion
-from sold_envs.core.env import CULLED_GROUP
+from sold_envs.core.occlusion import CULLED_GROUP
 from sold_envs.core.rendering import Renderer
 
 

@@ -16,8 +16,8 @@ import tyro
 
 from sold_agent.probe.run import ProbeRun
 from sold_agent.train.evaluate import EvaluateRun
-from sold_agent.train.loop import TrainRun
 from sold_agent.train.pretrain import PretrainRun
+from sold_agent.train.run import TrainRun
 
 
 @dataclass

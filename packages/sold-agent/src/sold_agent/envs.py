@@ -50,7 +50,7 @@ def scene_ids() -> tuple[int, ...]:
 
 def has_scene_state(env: gymnasium.Env) -> bool:
     """Whether the env is one of the eight SOLD tasks, whose info names every scene entity (state slots)."""
-    from sold_envs.core.env import ManipulationEnv
+    from sold_envs.tasks.env import ManipulationEnv
 
     return isinstance(env.unwrapped, ManipulationEnv)
 

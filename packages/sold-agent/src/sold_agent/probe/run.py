@@ -90,7 +90,7 @@ class ProbeRun:
 
 
 def run_probe(run: ProbeRun) -> dict[str, Any]:
-    from sold_agent.train.pretrain_savi import load_savi  # one-way: the probe reads pre-training checkpoints
+    from sold_agent.train.pretrained import load_savi  # one-way: the probe reads pre-training checkpoints
 
     if run.mask_stride < 1:
         raise ValueError(f"--mask-stride must be >= 1, got {run.mask_stride}")

@@ -12,11 +12,12 @@ from typing import TYPE_CHECKING, Any
 from sold_agent import envs
 from sold_agent.config import preset
 from sold_agent.train.checkpoint import CheckpointError
-from sold_agent.train.pretrain_target import model_from_state, read_pretrained
+from sold_agent.train.pretrain_target import read_pretrained
+from sold_agent.train.pretrained import model_from_state
 
 if TYPE_CHECKING:
     from sold_agent.agent import SOLDAgent
-    from sold_agent.train.loop import TrainRun
+    from sold_agent.train.run import TrainRun
 
 
 def check_autoencoder_flags(run: TrainRun) -> None:

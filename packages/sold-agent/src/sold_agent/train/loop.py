@@ -16,15 +16,12 @@ followed by a checkpoint. Run directory::
 from __future__ import annotations
 
 import json
-import platform
 import random
 import shutil
 import sys
 import time
-from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import torch
@@ -32,7 +29,7 @@ from tqdm import tqdm
 
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
-from sold_agent.config import PresetName, preset, resolve_device, to_dict
+from sold_agent.config import preset, resolve_device, to_dict
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
@@ -40,101 +37,9 @@ from sold_agent.train.autoencoder_init import check_autoencoder_flags, load_auto
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, restore_rng, rng_state, save_checkpoint
 from sold_agent.train.pretrain import hardware
 from sold_agent.train.pretrain_target import data_env_steps
+from sold_agent.train.run import TrainRun, run_dir, run_info, run_path
 
 LOGS = ("metrics.jsonl", "episodes.jsonl", "evals.jsonl")
-
-
-@dataclass
-class TrainRun:
-    """Train SOLD online on one env. Without --savi a SAVi is pre-trained first (collect + pretrain); so is
-    the CNN of --autoencoder cnn without --cnn, unless --from-scratch."""
-
-    env: str
-    """a registered id, e.g. SOLD/ReachSpecific-v0"""
-    steps: int = 100_000
-    """agent steps (simulator steps = agent steps × action repeat)"""
-    preset: PresetName = "paper"
-    seed: int = 0
-    device: str = "auto"
-    out: Path | None = None
-    """run directory (default runs/<sold|sold-wo-oce>/<env>/seed<k>)"""
-    savi: Path | None = None
-    """a pre-trained SAVi checkpoint (sold-agent pretrain); its model sizes must match the preset"""
-    autoencoder: Literal["savi", "cnn", "state"] = "savi"
-    """'cnn': the w/o-OCE ablation's CNN autoencoder (A8), pre-trained like SAVi (--cnn, or collect +
-    pretrain first) and fine-tuned online, or trained online from its initialisation (--from-scratch);
-    'state': one slot per scene entity from the env's info (R5, the privileged sold-state agent; the eight
-    SOLD tasks only)"""
-    cnn: Path | None = None
-    """a pre-trained CNN autoencoder checkpoint (sold-agent pretrain --autoencoder cnn), for --autoencoder cnn"""
-    from_scratch: bool = False
-    """--autoencoder cnn only: no pre-training, the CNN is trained online from its random initialisation"""
-    resume: bool = False
-    overwrite: bool = False
-    """delete a non-empty run directory first"""
-    pretrain_episodes: int | None = None
-    """random episodes collected for pre-training when no --savi / --cnn is given (default: the preset's)"""
-    pretrain_steps: int | None = None
-    """pre-training steps when no --savi / --cnn is given (default: the preset's schedule length)"""
-    replay_on_disk: bool = False
-    """keep replay observations in a memmap under <out>/replay/ instead of RAM (long runs)"""
-    tensorboard: bool = True
-    progress: bool | None = None
-
-
-def method_name(run: TrainRun) -> str:
-    """The method in the results: SOLD, the w/o-OCE ablation with the CNN autoencoder (B3), or SOLD on
-    privileged state slots (R5)."""
-    return {"savi": "sold", "cnn": "sold-wo-oce", "state": "sold-state"}[run.autoencoder]
-
-
-def _run_path(run: TrainRun) -> Path:
-    from sold_envs.protocol import run_dir_for
-
-    return Path(run.out) if run.out else run_dir_for("runs", method_name(run), run.env, run.seed)
-
-
-def _run_dir(run: TrainRun) -> Path:
-    out = _run_path(run)
-    if run.resume:
-        if not (out / "checkpoints" / "latest.pt").exists():
-            raise CheckpointError(f"--resume: {out} has no checkpoints/latest.pt")
-        return out
-    if out.exists() and any(out.iterdir()):
-        if not run.overwrite:
-            raise FileExistsError(f"{out} is not empty; pass --resume to continue it or --overwrite to replace it")
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-    return out
-
-
-def run_info(run: TrainRun, env: Any, config: dict, device: str, pretrain_env_steps: int = 0):
-    from sold_agent import __version__
-    from sold_envs import __version__ as envs_version
-    from sold_envs.protocol import RunInfo, config_sha256, cpu_description, git_sha
-
-    unwrapped = env.unwrapped
-    repeat = int(unwrapped.action_repeat)
-    return RunInfo(
-        method=method_name(run),
-        method_version=__version__,
-        env_id=run.env,
-        seed=run.seed,
-        action_repeat=repeat,
-        episode_length=int(unwrapped.max_episode_steps),
-        observation_shape=list(env.observation_space.shape),
-        budget_env_steps=run.steps * repeat,
-        config=config,
-        config_sha256=config_sha256(config),
-        sold_envs_version=envs_version,
-        preset=run.preset,
-        git_sha=git_sha(__file__),
-        # the simulator steps behind the pre-trained autoencoder's data (baselines.md §5), where known
-        pretrain_env_steps=pretrain_env_steps,
-        host=platform.node(),
-        device=cpu_description() if device == "cpu" else f"{device} ({torch.cuda.get_device_name(device)})",
-        start_time=datetime.now(timezone.utc).isoformat(timespec="seconds"),
-    )
 
 
 def evaluate_policy(agent: SOLDAgent, env: Any, episodes: int, seed: int, video: bool) -> dict[str, Any]:
@@ -266,8 +171,8 @@ class OnlineLoop:
         device = resolve_device(run.device)
         self.env = envs.make_env(run.env)
         self.eval_env = envs.make_env(run.env)
-        existed = _run_path(run).exists()
-        self.out = out = _run_dir(run)
+        existed = run_path(run).exists()
+        self.out = out = run_dir(run)
         try:
             self._start(run, chosen, device)
         except Exception:

@@ -45,8 +45,9 @@ from sold_agent.train.checkpoint import (
     rng_state,
     save_checkpoint,
 )
-from sold_agent.train.pretrain_savi import RUNTIME_ONLY, evaluate, grid_image, load_savi, savi_from_state
-from sold_agent.train.pretrain_target import LABELS, Pretrainable, PretrainTarget, autoencoder_of, target_for
+from sold_agent.train.pretrain_savi import RUNTIME_ONLY, evaluate, grid_image, savi_from_state
+from sold_agent.train.pretrain_target import LABELS, Pretrainable, PretrainTarget, autoencoder_of
+from sold_agent.train.pretrained import load_savi, target_for
 from sold_agent.train.schedule import lr_at
 
 # the SAVi helpers keep their old home too (results/savi_pretrain/score.py, benchmarks/savi_step.py)

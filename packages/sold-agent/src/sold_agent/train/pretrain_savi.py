@@ -3,7 +3,6 @@ reconstruction grid with one row per slot."""
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -53,13 +52,6 @@ def savi_from_state(state: dict[str, Any]) -> SAVi:
     model = SAVi(savi_from_dict(values))
     model.load_state_dict(state["model"])
     return model
-
-
-def load_savi(path: Path, device: str | torch.device = "cpu") -> tuple[SAVi, dict[str, Any]]:
-    """A pre-trained SAVi from a pretrain checkpoint, in eval mode. -> (model, checkpoint state)."""
-    from sold_agent.train.pretrain_target import load_pretrained
-
-    return load_pretrained(path, "savi", device)
 
 
 @torch.no_grad()

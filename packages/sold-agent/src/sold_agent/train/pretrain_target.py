@@ -2,8 +2,10 @@
 for SAVi and for the w/o-OCE CNN autoencoder (agent.md §13.2: "the same pipeline pretrains the CNN
 autoencoder of §3"; baselines.md §4: w/o OCE uses "the same pretraining pipeline").
 
-A pre-training checkpoint names its autoencoder in its config (``autoencoder: 'cnn'``; SAVi checkpoints,
-also those written before the CNN path existed, have no such key), so loading refuses the wrong kind.
+Which autoencoders there are, and how a checkpoint becomes a model, is ``train/pretrained.py``'s: this module
+knows neither implementation. A pre-training checkpoint names its autoencoder in its config
+(``autoencoder: 'cnn'``; SAVi checkpoints, also those written before the CNN path existed, have no such key),
+so loading refuses the wrong kind.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from sold_agent.config import SAViConfig
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint
 
 Pretrainable = Literal["savi", "cnn"]
@@ -57,18 +58,6 @@ class PretrainTarget(Protocol):
         ...
 
 
-def target_for(autoencoder: str, savi: SAViConfig) -> PretrainTarget:
-    """The target of ``--autoencoder``: SAVi of the preset's sizes, or the CNN at the preset's image size."""
-    from sold_agent.train.pretrain_cnn import CNNTarget
-    from sold_agent.train.pretrain_savi import SAViTarget
-
-    if autoencoder == "savi":
-        return SAViTarget(savi)
-    if autoencoder == "cnn":
-        return CNNTarget(savi.image_size)
-    raise ValueError(f"pretrain --autoencoder must be 'savi' or 'cnn', got {autoencoder!r}")
-
-
 def autoencoder_of(state: dict[str, Any]) -> str:
     """The autoencoder a pre-training checkpoint holds: 'cnn' where its config says so, else 'savi'."""
     return str(state.get("config", {}).get("autoencoder", "savi"))
@@ -97,23 +86,6 @@ def read_pretrained(path: Path, autoencoder: str, device: str | torch.device = "
             f"{autoencoder}` is needed (train takes it with {flag.get(autoencoder, '--savi')} PATH)"
         )
     return state
-
-
-def model_from_state(state: dict[str, Any]) -> nn.Module:
-    """The autoencoder of a pre-training checkpoint state (its config and weights), in train mode."""
-    from sold_agent.train.pretrain_cnn import cnn_from_state
-    from sold_agent.train.pretrain_savi import savi_from_state
-
-    return {"savi": savi_from_state, "cnn": cnn_from_state}[autoencoder_of(state)](state)
-
-
-def load_pretrained(
-    path: Path, autoencoder: str, device: str | torch.device = "cpu"
-) -> tuple[nn.Module, dict[str, Any]]:
-    """The pre-trained autoencoder of a `sold-agent pretrain` checkpoint, in eval mode -> (model, state);
-    a checkpoint of the wrong kind is refused (``read_pretrained``)."""
-    state = read_pretrained(path, autoencoder, device)
-    return model_from_state(state).to(device).eval(), state
 
 
 def data_env_steps(state: dict[str, Any], action_repeat: int) -> int | None:

@@ -14,6 +14,8 @@ import numpy as np
 
 from sold_envs.core.robot import BASE_SLIDES
 
+CULLED_GROUP = 4  # static geoms hidden from the observation camera (moved to this geom group)
+
 MARGIN = 0.005  # the occluder is shrunk by 5 mm per side, so tiny base drift cannot reveal a culled mesh
 
 

@@ -7,9 +7,9 @@ from typing import Any
 import numpy as np
 
 from sold_envs.core import sampling
-from sold_envs.core.env import ManipulationEnv
 from sold_envs.core.state import SceneState
 from sold_envs.tasks import rewards
+from sold_envs.tasks.env import ManipulationEnv
 
 
 class PushEnv(ManipulationEnv):

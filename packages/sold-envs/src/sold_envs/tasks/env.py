@@ -1,4 +1,5 @@
-"""ManipulationEnv: the Gymnasium env shared by the eight SOLD tasks (envs.md §4-§7).
+"""ManipulationEnv: the Gymnasium env shared by the eight SOLD tasks (envs.md §4-§7). It composes the
+building blocks of ``sold_envs.core`` (which know nothing of the tasks) with the target rules and rewards.
 
 A task family (Reach, Push, Pick) subclasses it and provides the layout sampler, the reward terms and
 the success test; a target rule (``sold_envs.tasks.targets``) provides the colours. The base class owns
@@ -17,7 +18,7 @@ import numpy as np
 from sold_envs.core import colors, robot, scene, validation
 from sold_envs.core.camera import project_points
 from sold_envs.core.info import build_info
-from sold_envs.core.occlusion import occluded_static_geoms
+from sold_envs.core.occlusion import CULLED_GROUP, occluded_static_geoms
 from sold_envs.core.rendering import Renderer
 from sold_envs.core.segmentation import SegmentationLabels
 from sold_envs.core.state import SceneState
@@ -25,7 +26,6 @@ from sold_envs.tasks import rewards
 from sold_envs.tasks.targets import TARGET_RULES, Specific, TargetRule
 
 POSITION_STEP = 0.05  # metres of mocap motion per simulator step for a full action (envs.md §4.1)
-CULLED_GROUP = 4  # static geoms hidden from the observation camera (see sold_envs.core.occlusion)
 
 
 class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
