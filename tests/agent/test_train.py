@@ -440,3 +440,49 @@ def test_the_paper_budget_of_1m_simulator_steps_ends_on_index_334():
     due = [*range(0, 500_000, preset("paper").loop.eval_every), 500_000]  # agent steps, final included
     indices = [eval_index(step * 2, every) for step in due]
     assert indices[-2:] == [333, 334] and indices == sorted(set(indices))
+
+
+def _comparable_metrics(out):
+    """metrics.jsonl without wall-clock fields, as (step, sorted items) rows."""
+    rows = []
+    for line in (out / "metrics.jsonl").read_text().splitlines():
+        record = json.loads(line)
+        rows.append(
+            {k: v for k, v in record.items() if "time" not in k and "per_second" not in k and "seconds" not in k}
+        )
+    return rows
+
+
+@pytest.mark.parametrize(("first", "budget"), [(100, 200), (110, 210)])
+def test_a_split_run_equals_the_uninterrupted_one(debug_savi, tmp_path, first, budget):
+    """Issue 20, item 5: `--steps first`, then `--resume --steps budget`, against `--steps budget` straight.
+    Off the evaluation grid (110) the split run has one extra evaluation at its first end; the rest is equal."""
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    train(run(straight, debug_savi, steps=budget, seed=1))
+    train(run(split, debug_savi, steps=first, seed=1))
+    train(run(split, debug_savi, steps=budget, seed=1, resume=True))
+    a = torch.load(straight / "checkpoints" / "latest.pt", weights_only=True)
+    b = torch.load(split / "checkpoints" / "latest.pt", weights_only=True)
+    extra_evals = 0 if first % 100 == 0 else 1
+    step, next_eval, evals_done, last_eval = a["counters"]
+    assert b["counters"] == [step, next_eval, evals_done + extra_evals, last_eval]  # evals_done only counts
+    for name, tensor in a["agent"]["model"].items():
+        assert torch.equal(tensor, b["agent"]["model"][name]), name
+    evals_a = [json.loads(x) for x in (straight / "evals.jsonl").read_text().splitlines()]
+    evals_b = [json.loads(x) for x in (split / "evals.jsonl").read_text().splitlines()]
+    extra = [e for e in evals_b if e["env_steps"] not in {x["env_steps"] for x in evals_a}]
+    assert len(extra) == extra_evals
+    kept = [e for e in evals_b if e not in extra]
+    assert [e["returns"] for e in kept] == [e["returns"] for e in evals_a]
+    metrics_a, metrics_b = _comparable_metrics(straight), _comparable_metrics(split)
+    extra_steps = {e["env_steps"] // 2 for e in extra}  # agent steps (action repeat 2)
+    metrics_b = [r for r in metrics_b if not (r["step"] in extra_steps and any(k.startswith("eval/") for k in r))]
+    assert metrics_a == metrics_b
+
+
+def test_the_replay_holds_every_episode_up_to_the_first_boundary_after_the_budget():
+    from sold_agent.train.loop import replay_capacity
+
+    assert replay_capacity(10**6, 110, 25) == 5 * 26  # the run ends at step 125: 5 episodes of 26 steps
+    assert replay_capacity(10**6, 200, 25) == 8 * 26
+    assert replay_capacity(100, 200, 25) == 100  # the preset's capacity caps it

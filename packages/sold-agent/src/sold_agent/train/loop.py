@@ -42,6 +42,16 @@ from sold_agent.train.run import TrainRun, run_dir, run_info, run_path
 LOGS = ("metrics.jsonl", "episodes.jsonl", "evals.jsonl")
 
 
+def replay_capacity(limit: int, steps: int, episode_len: int) -> int:
+    """Replay steps a run of ``steps`` agent steps needs: a run ends at the first episode boundary at or after
+    ``steps``, and each episode stores its first frame too, so ceil(steps / len) episodes of len + 1 steps (at
+    most ``limit``, the preset's capacity). Enough that no episode is evicted before ``limit``: a run given
+    more steps later samples what an uninterrupted run would (issue 20, item 5: 110 steps used to get 116,
+    and the 5th episode evicted the 1st)."""
+    episodes = -(-steps // episode_len)
+    return min(limit, episodes * (episode_len + 1))
+
+
 def evaluate_policy(agent: SOLDAgent, env: Any, episodes: int, seed: int, video: bool) -> dict[str, Any]:
     """Deterministic episodes (the actor's mean). -> returns, final/any success (None without a signal), frames."""
     returns, finals, anys, frames = [], [], [], []
@@ -212,7 +222,7 @@ class OnlineLoop:
             num_slots = agent.state_slots.num_slots if agent.state_slots else chosen.savi.num_slots
             slot_shape = (num_slots, agent.dynamics.output.out_features)
         self.replay = ReplayBuffer(
-            min(self.loop.replay_capacity, run.steps + run.steps // episode_len + 2),
+            replay_capacity(self.loop.replay_capacity, run.steps, episode_len),
             tuple(self.env.observation_space.shape),
             action_dim,
             directory=out / "replay" if run.replay_on_disk else None,
@@ -317,7 +327,11 @@ class OnlineLoop:
                 total[0] += value
                 total[1] += 1
             if self.pending_report:
-                for name, image in self.agent.report(window).items():
+                # the report samples imagined actions: it draws from a copy of torch's RNG, so that a run that
+                # makes an extra report (a resumed run's extra final evaluation) trains on the same stream
+                with torch.random.fork_rng(devices=[]):
+                    images = self.agent.report(window)
+                for name, image in images.items():
                     save_png(image, self.out / "images" / f"{name}_{self.step * self.repeat}.png")
                     self.log_file.image(f"report/{name}", image, self.step)
                 self.pending_report = False
