@@ -453,10 +453,11 @@ def _comparable_metrics(out):
     return rows
 
 
-@pytest.mark.parametrize(("first", "budget"), [(100, 200), (110, 210)])
+@pytest.mark.parametrize(("first", "budget"), [(100, 150), (60, 100)])
 def test_a_split_run_equals_the_uninterrupted_one(debug_savi, tmp_path, first, budget):
     """Issue 20, item 5: `--steps first`, then `--resume --steps budget`, against `--steps budget` straight.
-    Off the evaluation grid (110) the split run has one extra evaluation at its first end; the rest is equal."""
+    Off the evaluation grid (60: the first part ends at the episode boundary 75) the split run has one extra
+    evaluation there; the rest is equal. (The issue's case, 200 then 400 steps, is the first kind.)"""
     straight, split = tmp_path / "straight", tmp_path / "split"
     train(run(straight, debug_savi, steps=budget, seed=1))
     train(run(split, debug_savi, steps=first, seed=1))

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import tyro
 
+from sold_agent.config import PresetName
 from sold_agent.probe.run import ProbeRun
 from sold_agent.train.evaluate import EvaluateRun
 from sold_agent.train.pretrain import PretrainRun
@@ -26,9 +27,11 @@ class Collect:
 
     env: str
     """a registered id, e.g. SOLD/ReachSpecific-v0, SOLD/DMC-CartpoleBalance-v0, SOLD/MW-Hammer-v0"""
-    episodes: int
-    """training episodes"""
     out: Path
+    episodes: int | None = None
+    """training episodes (default: --preset's pre-training count; paper: a million frames, 38,462 episodes)"""
+    preset: PresetName | None = None
+    """take the number of episodes from this preset when --episodes is not given"""
     """dataset folder; rerunning the same command resumes it"""
     workers: int = 1
     segmentation: bool = False
@@ -58,6 +61,12 @@ def _collect(args: Collect) -> None:
         raise SystemExit(f"--env-kwargs is not valid JSON: {error}") from error
     if not isinstance(kwargs, dict):
         raise SystemExit("--env-kwargs must be a JSON object")
+    if args.episodes is None:
+        if args.preset is None:
+            raise ValueError("pass --episodes N, or --preset NAME to collect that preset's pre-training data")
+        from sold_agent.config import preset, pretrain_episodes_of
+
+        args.episodes = pretrain_episodes_of(preset(args.preset).loop)
     manifest = collect(
         args.env,
         args.episodes,

@@ -268,7 +268,10 @@ class LoopConfig:
     # steps; with learn.behavior_after ≥ this they train only the world model, so that the actor starts on
     # dynamics that know what an action does (0: none, paper)
     world_model_updates: int = 0
-    pretrain_episodes: int = 400  # random episodes for SAVi pre-training when train gets no --savi
+    pretrain_episodes: int = 400  # random episodes for SAVi pre-training when train gets no --savi ...
+    # ... unless this is > 0: then that many frames, as episodes of 26 frames (paper, appendix "SAVi
+    # Pretraining": about a million frames; 1,000,000 / 26 -> 38,462 episodes, ~12 GB of pixels)
+    pretrain_frames: int = 0
     report: bool = True  # PNGs on the first update after each evaluation
     video: bool = True  # eval episode videos
 
@@ -282,6 +285,17 @@ class Preset:
     sat: SATConfig = field(default_factory=SATConfig)
     learn: LearnConfig = field(default_factory=LearnConfig)
     loop: LoopConfig = field(default_factory=LoopConfig)
+
+
+PRETRAIN_EPISODE_FRAMES = 26  # frames of a pre-training episode: 25 agent steps and the first frame (§13.1)
+
+
+def pretrain_episodes_of(loop: LoopConfig) -> int:
+    """Random episodes a preset pre-trains on: ceil(pretrain_frames / 26) where it names frames (paper),
+    else its pretrain_episodes."""
+    if loop.pretrain_frames > 0:
+        return -(-loop.pretrain_frames // PRETRAIN_EPISODE_FRAMES)
+    return loop.pretrain_episodes
 
 
 def preset(name: str, autoencoder: str = "savi") -> Preset:
@@ -300,7 +314,7 @@ def preset(name: str, autoencoder: str = "savi") -> Preset:
 
 def _named_preset(name: str) -> Preset:
     if name == "paper":
-        return Preset("paper")
+        return Preset("paper", loop=LoopConfig(pretrain_frames=1_000_000))
     if name == "small":
         # CPU-feasible (A10): one stride-2 encoder conv (32×32 feature grid), the 8×8 broadcast decoder,
         # a SAVi pre-training of about 45 minutes on 2 cores with a window curriculum (S1), and the CPU

@@ -1,7 +1,16 @@
-"""Episode datasets for autoencoder pre-training (agent.md §13.2), held in memory as uint8."""
+"""Episode datasets for autoencoder pre-training (agent.md §13.2), read memory-mapped shard by shard.
+
+The paper pre-trains on about a million frames: 12 GB of uint8 pixels plus 4 GB of segmentation, too much to
+concatenate in RAM. Each compressed shard is unpacked once into plain ``.npy`` files beside it
+(``<split>/.unpacked/shard-00000.frames.npy``, and ``.segmentation.npy``), written to a temporary name and
+renamed, and then opened with ``mmap_mode='r'``: loading holds no pixels, and a sample reads only the windows
+it draws (the page cache keeps what is used often). Sampling draws exactly what it drew when the data was
+one array in RAM (the same generator calls, the same episode order), so runs and resumes are unchanged.
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -9,19 +18,43 @@ import torch
 
 from sold_agent.data.episodes import DatasetError, Manifest, existing_shards, read_manifest, read_shard, shard_path
 
+UNPACKED = ".unpacked"
+
 
 def to_float_images(frames: torch.Tensor) -> torch.Tensor:
     """uint8 (..., H, W, 3) -> float (..., 3, H, W) in [0, 1]. The one place where images are converted."""
     return frames.movedim(-1, -3).float().div_(255.0)
 
 
-class EpisodeDataset:
-    """All episodes of one split: frames (E, L, H, W, 3) uint8 and, if collected, segmentation (E, L, H, W)."""
+def _unpacked(root: Path, split: str, index: int, manifest: Manifest, name: str) -> np.ndarray:
+    """The ``name`` array of one shard, memory-mapped from its unpacked copy (made first if missing)."""
+    shard = shard_path(root, split, index)
+    path = shard.parent / UNPACKED / f"{shard.stem}.{name}.npy"
+    if path.exists() and path.stat().st_mtime >= shard.stat().st_mtime:
+        try:
+            return np.load(path, mmap_mode="r")
+        except (OSError, ValueError):
+            pass  # a damaged copy is made again from the shard below
+    arrays = read_shard(shard, manifest, manifest.shard_episodes(split, index))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as handle:
+        np.save(handle, arrays[name])
+    os.replace(tmp, path)
+    return np.load(path, mmap_mode="r")
 
-    def __init__(self, manifest: Manifest, frames: np.ndarray, segmentation: np.ndarray | None) -> None:
+
+class EpisodeDataset:
+    """All episodes of one split: per shard, frames (E_s, L, H, W, 3) uint8 and, if collected, segmentation
+    (E_s, L, H, W), memory-mapped; episodes are numbered across shards in shard order."""
+
+    def __init__(self, manifest: Manifest, frames: list[np.ndarray], segmentation: list[np.ndarray] | None) -> None:
+        if not frames:
+            raise DatasetError("a dataset split without episodes")
         self.manifest = manifest
-        self.frames = torch.from_numpy(frames)
-        self.segmentation = None if segmentation is None else torch.from_numpy(segmentation)
+        self.shard_frames = frames
+        self.shard_segmentation = segmentation
+        self.offsets = np.cumsum([0, *(len(f) for f in frames)])  # first episode index of each shard
 
     @classmethod
     def load(cls, root: Path | str, split: str) -> EpisodeDataset:
@@ -34,21 +67,40 @@ class EpisodeDataset:
                 f"{root}: {missing} {split} shard(s) are missing (an interrupted collection?); "
                 "rerun the same `sold-agent collect` command to finish it"
             )
-        shards = [read_shard(shard_path(root, split, i), manifest, manifest.shard_episodes(split, i)) for i in indices]
-        frames = np.concatenate([s["frames"] for s in shards])
-        segmentation = np.concatenate([s["segmentation"] for s in shards]) if manifest.segmentation else None
+        frames = [_unpacked(root, split, i, manifest, "frames") for i in indices]
+        segmentation = (
+            [_unpacked(root, split, i, manifest, "segmentation") for i in indices] if manifest.segmentation else None
+        )
         return cls(manifest, frames, segmentation)
 
     def __len__(self) -> int:
-        return self.frames.shape[0]
+        return int(self.offsets[-1])
 
     @property
     def episode_length(self) -> int:
-        return self.frames.shape[1]
+        return self.shard_frames[0].shape[1]
 
     @property
     def image_size(self) -> int:
-        return self.frames.shape[2]
+        return self.shard_frames[0].shape[2]
+
+    @property
+    def frames(self) -> torch.Tensor:
+        """Every episode's frames as one tensor (E, L, H, W, 3): a copy in RAM, for small datasets only."""
+        return torch.from_numpy(np.concatenate(self.shard_frames))
+
+    @property
+    def segmentation(self) -> torch.Tensor | None:
+        """Every episode's segmentation (E, L, H, W), a copy in RAM like ``frames``; None if not collected."""
+        if self.shard_segmentation is None:
+            return None
+        return torch.from_numpy(np.concatenate(self.shard_segmentation))
+
+    def _gather(self, arrays: list[np.ndarray], episodes: np.ndarray, steps: np.ndarray) -> torch.Tensor:
+        """arrays[shard][episode, steps[k]] for each drawn episode k -> (K, T, ...)."""
+        shards = np.searchsorted(self.offsets, episodes, side="right") - 1
+        rows = [arrays[s][e - self.offsets[s], t] for s, e, t in zip(shards, episodes, steps, strict=True)]
+        return torch.from_numpy(np.stack(rows))
 
     def check_window(self, seq_len: int) -> None:
         if seq_len > self.episode_length:
@@ -63,11 +115,16 @@ class EpisodeDataset:
         episodes = torch.randint(len(self), (batch,), generator=generator)
         starts = torch.randint(self.episode_length - seq_len + 1, (batch,), generator=generator)
         steps = starts[:, None] + torch.arange(seq_len)[None, :]
-        return self.frames[episodes[:, None], steps]
+        return self._gather(self.shard_frames, episodes.numpy(), steps.numpy())
 
     def first_windows(self, count: int, seq_len: int) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The first ``seq_len`` frames of the first ``count`` episodes (the fixed validation set)."""
         self.check_window(seq_len)
-        frames = self.frames[:count, :seq_len]
-        segmentation = None if self.segmentation is None else self.segmentation[:count, :seq_len]
+        count = min(count, len(self))
+        episodes = np.arange(count)
+        steps = np.broadcast_to(np.arange(seq_len), (count, seq_len))
+        frames = self._gather(self.shard_frames, episodes, steps)
+        segmentation = None
+        if self.shard_segmentation is not None:
+            segmentation = self._gather(self.shard_segmentation, episodes, steps)
         return frames, segmentation

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sold_agent import envs
-from sold_agent.config import preset
+from sold_agent.config import preset, pretrain_episodes_of
 from sold_agent.train.checkpoint import CheckpointError
 from sold_agent.train.pretrain_target import read_pretrained
 from sold_agent.train.pretrained import model_from_state
@@ -58,9 +58,10 @@ def load_autoencoder(agent: SOLDAgent, path: Path) -> dict[str, Any]:
 
 
 def pretrain_episodes(run: TrainRun) -> int:
-    """Random episodes collected for a pre-training run starts with (--pretrain-episodes or the preset's)."""
+    """Random episodes collected for a pre-training run starts with (--pretrain-episodes or the preset's:
+    for `paper` a million frames, 38,462 episodes)."""
     if run.pretrain_episodes is None:
-        return preset(run.preset).loop.pretrain_episodes
+        return pretrain_episodes_of(preset(run.preset).loop)
     if run.pretrain_episodes < 1:
         raise ValueError(f"--pretrain-episodes must be >= 1, got {run.pretrain_episodes}")
     return run.pretrain_episodes

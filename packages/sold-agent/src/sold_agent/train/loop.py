@@ -29,11 +29,16 @@ from tqdm import tqdm
 
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
-from sold_agent.config import preset, resolve_device, to_dict
+from sold_agent.config import PRETRAIN_EPISODE_FRAMES, preset, resolve_device, to_dict
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
-from sold_agent.train.autoencoder_init import check_autoencoder_flags, load_autoencoder, pretrained_checkpoint
+from sold_agent.train.autoencoder_init import (
+    check_autoencoder_flags,
+    load_autoencoder,
+    pretrain_episodes,
+    pretrained_checkpoint,
+)
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, restore_rng, rng_state, save_checkpoint
 from sold_agent.train.pretrain import hardware
 from sold_agent.train.pretrain_target import data_env_steps
@@ -149,6 +154,14 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
     else:
         # relative to the working directory where it lies below it: no machine's absolute paths in run.json
         config["savi_checkpoint"] = relative_path(run.savi) if run.savi else "pretrain/savi/checkpoints/best.pt"
+    pretrains_here = run.autoencoder != "state" and not run.from_scratch and (run.savi or run.cnn) is None
+    if pretrains_here:  # what the SAVi (or CNN) it pre-trains first learns from: the preset's count or the user's
+        episodes = pretrain_episodes(run)
+        config["pretrain_data"] = {
+            "episodes": episodes,
+            "frames": episodes * PRETRAIN_EPISODE_FRAMES,
+            "chosen_by": "preset" if run.pretrain_episodes is None else "--pretrain-episodes",
+        }
     if run.autoencoder == "cnn":
         # w/o OCE in "the same general framework" as SOLD (baselines.md §4): its CNN pre-trained on random
         # episodes with SAVi's recipe, or (--from-scratch) trained online from its initialisation
@@ -160,7 +173,10 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
 
 def _legacy_config(saved: dict[str, Any]) -> dict[str, Any]:
     """A checkpoint config as this version writes it: w/o-OCE runs from before the pre-trained CNN were
-    all trained from scratch."""
+    all trained from scratch; runs from before ``loop.pretrain_frames`` counted pre-training episodes only
+    (and recorded no ``pretrain_data``, which is then not compared)."""
+    if isinstance(saved.get("loop"), dict) and "pretrain_frames" not in saved["loop"]:
+        saved = {**saved, "loop": {**saved["loop"], "pretrain_frames": 0}}  # episodes were the only count
     if saved.get("learn", {}).get("autoencoder") == "cnn" and "autoencoder_init" not in saved:
         return {**saved, "autoencoder_init": "scratch", "cnn_checkpoint": None}
     return saved
@@ -426,7 +442,11 @@ class OnlineLoop:
         differs = (
             None
             if saved is None
-            else sorted(k for k in set(saved) | set(current) if k != "steps" and saved.get(k) != current.get(k))
+            else sorted(
+                k
+                for k in set(saved) | set(current)
+                if k != "steps" and saved.get(k) != current.get(k) and not (k == "pretrain_data" and k not in saved)
+            )
         )
         if saved is None or differs:
             hint = ""
