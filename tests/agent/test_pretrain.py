@@ -53,7 +53,8 @@ def test_a_run_writes_metrics_grids_and_checkpoints(tiny_data, tmp_path):
     out = tmp_path / "run"
     result = pretrain(debug_run(tiny_data, out))
     per_frame = {f"val/fg_ari_frame_{k:02d}" for k in (1, 2, 3)}  # S2: the debug window is 3 frames
-    assert set(result) == {"val/reconstruction_loss", "val/fg_ari", "val/fg_ari_with_robot"} | per_frame
+    counters = {"cpu/core_hours", "cpu/train_core_hours", "data/frames_seen"}  # logged with every evaluation
+    assert set(result) == {"val/reconstruction_loss", "val/fg_ari", "val/fg_ari_with_robot"} | per_frame | counters
     assert -1.0 <= result["val/fg_ari"] <= 1.0  # ARI can be slightly negative early on
     records = read_metrics(out)
     assert [r["step"] for r in records if "val/fg_ari" in r] == [3, 6]
@@ -243,7 +244,8 @@ def test_the_cnn_autoencoder_pretrains_with_savis_recipe_and_learns(tiny_data, t
         result = pretrain(run)
     assert [w.shape[:2] for w in drawn["cnn"]] == [(4, 2)] * 3 + [(2, 3)] * 3  # the curriculum
     assert all(torch.equal(a, b) for a, b in zip(drawn["savi"], drawn["cnn"], strict=True))  # the same windows
-    assert set(result) == {"val/reconstruction_loss"}  # one latent per frame: no masks, no FG-ARI
+    counters = {"cpu/core_hours", "cpu/train_core_hours", "data/frames_seen"}
+    assert set(result) == {"val/reconstruction_loss"} | counters  # one latent per frame: no masks, no FG-ARI
     savi_log, cnn_log = read_metrics(tmp_path / "savi"), read_metrics(tmp_path / "cnn")
     keys = ("step", "train/lr", "train/seq_len")
     assert [[r.get(k) for k in keys] for r in cnn_log] == [[r.get(k) for k in keys] for r in savi_log]
@@ -264,6 +266,10 @@ def test_the_cnn_autoencoder_pretrains_with_savis_recipe_and_learns(tiny_data, t
         "env_kwargs": {},
         "episode_steps": 8,
         "train_episodes": 6,
+        "seed": 3,  # what the slot probe checks its seeds against
+        "shard_size": 4,
+        "episodes": {"train": 6, "val": 2},
+        "policy": "random",
     }
     model, _ = load_pretrained(tmp_path / "cnn" / "checkpoints" / "latest.pt", "cnn")
     for name, tensor in model.state_dict().items():  # BatchNorm running statistics included

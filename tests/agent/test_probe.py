@@ -207,5 +207,6 @@ def test_sold_agent_probe_writes_json_and_png(tmp_path, capsys):
     assert list(data.glob("*.npz"))  # the episodes were collected once, 5 frames each
     slots, _ = savi_slots(savi, np.zeros((2, 3, 64, 64, 3), np.uint8))
     assert slots.shape == (2, 3, preset("debug").savi.num_slots, preset("debug").savi.slot_dim)
-    with pytest.raises(SystemExit, match="does not exist"):
+    with pytest.raises(SystemExit) as refused:
         main(["probe", str(tmp_path / "nope.pt")])
+    assert refused.value.code == 2 and "does not exist" in capsys.readouterr().err
