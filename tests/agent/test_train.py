@@ -453,7 +453,10 @@ def _comparable_metrics(out):
     return rows
 
 
-@pytest.mark.parametrize(("first", "budget"), [(100, 150), (60, 100)])
+@pytest.mark.parametrize(
+    ("first", "budget"),
+    [pytest.param(100, 150, marks=pytest.mark.slow), (60, 100)],  # on the grid: the issue's case (slow, 90 s)
+)
 def test_a_split_run_equals_the_uninterrupted_one(debug_savi, tmp_path, first, budget):
     """Issue 20, item 5: `--steps first`, then `--resume --steps budget`, against `--steps budget` straight.
     Off the evaluation grid (60: the first part ends at the episode boundary 75) the split run has one extra
