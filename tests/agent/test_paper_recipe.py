@@ -10,15 +10,14 @@ from __future__ import annotations
 import dataclasses
 from types import SimpleNamespace
 
-import numpy as np
 import pytest
 import torch
+from test_recipe import window
 from torch import nn
 
 from sold_agent import agent as agent_module
 from sold_agent.agent import SOLDAgent
 from sold_agent.config import preset
-from sold_agent.data.replay import Window
 
 GROUPS = ("autoencoder", "dynamics", "reward", "actor", "critic")  # the order of one update's optimiser steps
 PAPER_CLIPS = {"autoencoder": 0.05, "dynamics": 3.0, "reward": 10.0, "actor": 10.0, "critic": 10.0}
@@ -34,19 +33,9 @@ def tiny_paper():
     )
 
 
-def paper_window(chosen, seed: int = 0) -> Window:
-    b, t = chosen.learn.batch_size, chosen.learn.seq_len
-    rng = np.random.default_rng(seed)
-    first = np.zeros((b, t), bool)
-    first[:, 0] = True
-    return Window(
-        rng.integers(0, 256, (b, t, 64, 64, 3), dtype=np.uint8),
-        rng.uniform(-1, 1, (b, t, 4)).astype(np.float32),
-        rng.uniform(0, 1, (b, t)).astype(np.float32),
-        first,
-        np.zeros((b, t), bool),
-        None,
-    )
+def paper_window(chosen, seed: int = 0):
+    """A random replay window of the preset's batch and window length (test_recipe's ``window``)."""
+    return window(chosen.learn.batch_size, chosen.learn.seq_len, seed=seed)
 
 
 @pytest.fixture

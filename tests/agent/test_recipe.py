@@ -214,12 +214,17 @@ def test_actor_loss_gradients_reach_no_dynamics_reward_or_critic_parameter():
     assert checked == [True]
 
 
-def test_slot_cache_updates_never_run_the_autoencoder():
-    torch.manual_seed(0)
+def cached_debug():
+    """The debug preset with the slot cache (R2) and a frozen SAVi."""
     chosen = preset("debug")
-    chosen = dataclasses.replace(
+    return dataclasses.replace(
         chosen, learn=dataclasses.replace(chosen.learn, cached_slots=True, finetune_autoencoder=False)
     )
+
+
+def test_slot_cache_updates_never_run_the_autoencoder():
+    torch.manual_seed(0)
+    chosen = cached_debug()
     agent = SOLDAgent(chosen, action_dim=4)
     agent.autoencoder.forward = agent.autoencoder.decode = agent.autoencoder.encode = None  # would raise if called
     metrics = agent.train_step(window(2, 5, (3, 32)))
@@ -232,10 +237,7 @@ def test_slot_cache_updates_never_run_the_autoencoder():
 def test_with_the_slot_cache_the_report_draws_the_cached_slots():
     """Issue 20, item 3: the PNGs showed slots re-encoded from the window's first frame, not the cached ones."""
     torch.manual_seed(0)
-    chosen = preset("debug")
-    chosen = dataclasses.replace(
-        chosen, learn=dataclasses.replace(chosen.learn, cached_slots=True, finetune_autoencoder=False)
-    )
+    chosen = cached_debug()
     agent = SOLDAgent(chosen, action_dim=4)
     batch = window(1, chosen.learn.seq_len, (chosen.savi.num_slots, chosen.savi.slot_dim))
     images = to_float_images(torch.as_tensor(batch.obs[:1]))
