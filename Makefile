@@ -36,7 +36,9 @@ install-results: .venv-results/.installed  # the results scripts (rliable, matpl
 
 aggregate: install-results  # Table 1 and the curves from the committed runs, into results/tables/
 	.venv-results/bin/python -m results.aggregate results/bounds results/sold_cpu_recipe results/dreamerv3_cpu \
-		--mixed-budgets --out results/tables  # the CPU runs compare equal wall time, not equal steps
+		results/sold_state_reach_family --mixed-budgets --out results/tables  # CPU runs: equal wall time, not steps
+	.venv-results/bin/python -m results.cpu_table results/bounds results/sold_cpu_recipe \
+		results/sold_state_reach_family --out results/tables/cpu_five_tasks  # issue 19: the five CPU tasks
 
 $(TOOLS)/.installed:
 	$(PY) -m venv $(TOOLS)

@@ -42,7 +42,7 @@ def test_overfitting_a_fixed_batch_drops_the_loss_by_80_percent_within_300_steps
     for step in range(300):
         for group in optimizer.param_groups:
             group["lr"] = lr_at(step, chosen.pretrain.lr, chosen.pretrain.warmup_steps, chosen.pretrain.schedule_steps)
-        loss, _ = train_step(model, optimizer, images, chosen.pretrain.grad_clip)
+        loss, _, _ = train_step(model, optimizer, images, chosen.pretrain.grad_clip)
         first = loss if first is None else first
         if loss <= 0.2 * first:
             break
@@ -98,6 +98,8 @@ def test_resume_after_an_interruption_is_bit_identical(tiny_data, tmp_path, monk
         for field, tensor in value.items():
             assert torch.equal(torch.as_tensor(tensor), torch.as_tensor(b["optimizer"]["state"][key][field]))
     assert torch.equal(a["rng"]["generator"], b["rng"]["generator"])
+    # what the interrupted segment logged after its checkpoint is logged once, by the resumed one
+    assert [r["step"] for r in read_metrics(interrupted)] == [r["step"] for r in read_metrics(straight)]
 
 
 def test_checkpoints_of_another_preset_or_image_size_are_refused(tiny_data, tmp_path):
@@ -147,20 +149,28 @@ def test_the_data_must_match_the_preset_image_size(tmp_path):
         pretrain(debug_run(data, tmp_path / "run"))
 
 
-def test_micro_batches_give_the_same_step():
+@pytest.mark.parametrize("mask_weight", [0.0, 0.5])
+def test_micro_batches_give_the_same_step(mask_weight):
     torch.manual_seed(0)
     chosen = preset("debug")
     images = torch.rand(4, 2, 3, 64, 64)
+    segmentation = torch.randint(0, 4, (4, 2, 64, 64), dtype=torch.uint8)  # debug SAVi: 3 slots, ids 0-3
     states = []
     for micro in (0, 1, 3):
         torch.manual_seed(1)
         model = SAVi(chosen.savi)
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
-        loss, norm = train_step(model, optimizer, images, 0.05, micro_batch=micro)
-        states.append((loss, norm, [p.grad.clone() for p in model.parameters()]))  # the clipped gradient
-    for loss, norm, params in states[1:]:
-        assert loss == pytest.approx(states[0][0], rel=1e-6) and norm == pytest.approx(states[0][1], rel=1e-4)
-        for a, b in zip(params, states[0][2], strict=True):
+        loss, norm, mask = train_step(model, optimizer, images, 0.05, micro, segmentation, mask_weight)
+        states.append((loss, norm, mask, [p.grad.clone() for p in model.parameters()]))  # the clipped gradient
+    assert (states[0][2] > 0) == (mask_weight > 0)
+    for loss, norm, mask, params in states[1:]:
+        assert loss == pytest.approx(states[0][0], rel=1e-6)
+        if mask_weight:
+            # S5's loss is a mean per segment over the batch: micro-batches only approximate it
+            assert mask == pytest.approx(states[0][2], rel=0.05) and norm == pytest.approx(states[0][1], rel=0.05)
+            continue
+        assert norm == pytest.approx(states[0][1], rel=1e-4)
+        for a, b in zip(params, states[0][3], strict=True):
             assert torch.allclose(a, b, atol=1e-7, rtol=1e-4)
 
 

@@ -1,5 +1,6 @@
 """The ``sold-agent`` command: ``collect`` random episodes, ``pretrain`` SAVi on them, ``train`` the agent
-online, ``evaluate`` it, and ``probe`` how well a SAVi's slots locate the scene's entities.
+online, ``evaluate`` it, ``probe`` how well a SAVi's slots locate the scene's entities, and
+``split-checkpoint`` a checkpoint into parts small enough to commit.
 
 ``sold-agent COMMAND --help`` lists every flag; presets are chosen with ``--preset paper|small|debug``
 and single fields are overridden by their own flags.
@@ -8,6 +9,7 @@ and single fields are overridden by their own flags.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,11 +30,11 @@ class Collect:
     env: str
     """a registered id, e.g. SOLD/ReachSpecific-v0, SOLD/DMC-CartpoleBalance-v0, SOLD/MW-Hammer-v0"""
     out: Path
+    """dataset folder; rerunning the same command resumes it"""
     episodes: int | None = None
     """training episodes (default: --preset's pre-training count; paper: a million frames, 38,462 episodes)"""
     preset: PresetName | None = None
     """take the number of episodes from this preset when --episodes is not given"""
-    """dataset folder; rerunning the same command resumes it"""
     workers: int = 1
     segmentation: bool = False
     """also store ground-truth instance ids (the eight SOLD tasks)"""
@@ -112,9 +114,36 @@ def _probe(args: ProbeRun) -> None:
     print(json.dumps(run_probe(args)))
 
 
+@dataclass
+class SplitCheckpoint:
+    """Store a checkpoint as parts of at most --part-mb each (NAME.part-000, ...) plus NAME.parts.json, so that
+    it can be committed where large files are refused; every command that reads NAME joins the parts."""
+
+    checkpoint: tyro.conf.Positional[Path]
+    """the checkpoint file, e.g. runs/savi/checkpoints/latest.pt"""
+    out: Path | None = None
+    """where the parts go, as a file name (default: next to the checkpoint, which is kept)"""
+    part_mb: float = 4.0
+    """largest part, in MiB"""
+
+
+def _split(args: SplitCheckpoint) -> None:
+    from sold_agent.train.checkpoint import split_checkpoint
+
+    files = split_checkpoint(args.checkpoint, math.ceil(args.part_mb * 2**20), args.out)
+    print(json.dumps({"files": [str(f) for f in files], "bytes": [f.stat().st_size for f in files]}))
+
+
 def main(argv: list[str] | None = None) -> None:
     args = tyro.extras.subcommand_cli_from_dict(
-        {"collect": Collect, "pretrain": PretrainRun, "train": TrainRun, "evaluate": EvaluateRun, "probe": ProbeRun},
+        {
+            "collect": Collect,
+            "pretrain": PretrainRun,
+            "train": TrainRun,
+            "evaluate": EvaluateRun,
+            "probe": ProbeRun,
+            "split-checkpoint": SplitCheckpoint,
+        },
         args=sys.argv[1:] if argv is None else argv,
         prog="sold-agent",
     )
@@ -131,6 +160,8 @@ def main(argv: list[str] | None = None) -> None:
             _train(args)
         elif isinstance(args, ProbeRun):
             _probe(args)
+        elif isinstance(args, SplitCheckpoint):
+            _split(args)
         else:
             _evaluate(args)
     except UnknownEnvError as error:  # the id came from --env (or a checkpoint's record of it)

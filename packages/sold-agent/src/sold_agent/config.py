@@ -114,6 +114,9 @@ class PretrainConfig:
     # S2: validation sequences are this long (the agent's training window, 18) and FG-ARI is reported per
     # frame index (val/fg_ari_frame_01 ..); 0 = seq_len frames
     val_seq_len: int = 0
+    # S5 (ours, privileged; off in every preset): weight of a cross-entropy between SAVi's masks and the
+    # ground-truth segmentation (world_model/savi/supervision.py); 0 = the paper's unsupervised SAVi
+    mask_supervision: float = 0.0
 
     def window_at(self, step: int) -> tuple[int, int]:
         """(frames, batch) of gradient step ``step`` (0-based)."""
@@ -139,6 +142,8 @@ class PretrainConfig:
             raise ValueError("warmup_steps must lie in [0, schedule_steps)")
         if self.lr <= 0 or self.grad_clip <= 0:
             raise ValueError("lr and grad_clip must be positive")
+        if not self.mask_supervision >= 0:  # also refuses NaN
+            raise ValueError(f"mask_supervision must be >= 0, got {self.mask_supervision}")
         if self.schedule not in ("cosine", "constant"):
             raise ValueError(f"schedule must be 'cosine' or 'constant', got {self.schedule!r}")
         if self.curriculum:

@@ -111,11 +111,23 @@ class EpisodeDataset:
 
         -> uint8 (batch, seq_len, H, W, 3).
         """
+        return self.sample_with_segmentation(batch, seq_len, generator, segmentation=False)[0]
+
+    def sample_with_segmentation(
+        self, batch: int, seq_len: int, generator: torch.Generator, segmentation: bool = True
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The windows of ``sample`` (the same draws from ``generator``) and, if asked, their ground-truth
+        segmentation. -> uint8 (batch, seq_len, H, W, 3), uint8 (batch, seq_len, H, W) or None."""
         self.check_window(seq_len)
+        if segmentation and self.shard_segmentation is None:
+            raise DatasetError("this dataset has no segmentation: collect it with --segmentation")
         episodes = torch.randint(len(self), (batch,), generator=generator)
         starts = torch.randint(self.episode_length - seq_len + 1, (batch,), generator=generator)
-        steps = starts[:, None] + torch.arange(seq_len)[None, :]
-        return self._gather(self.shard_frames, episodes.numpy(), steps.numpy())
+        steps = (starts[:, None] + torch.arange(seq_len)[None, :]).numpy()
+        frames = self._gather(self.shard_frames, episodes.numpy(), steps)
+        if not segmentation:
+            return frames, None
+        return frames, self._gather(self.shard_segmentation, episodes.numpy(), steps)
 
     def first_windows(self, count: int, seq_len: int) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The first ``seq_len`` frames of the first ``count`` episodes (the fixed validation set)."""

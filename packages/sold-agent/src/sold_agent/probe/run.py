@@ -90,12 +90,13 @@ class ProbeRun:
 
 
 def run_probe(run: ProbeRun) -> dict[str, Any]:
-    from sold_agent.train.pretrained import load_savi  # one-way: the probe reads pre-training checkpoints
+    from sold_agent.train.checkpoint import checkpoint_exists  # one-way: the probe reads pre-training checkpoints
+    from sold_agent.train.pretrained import load_savi
 
     if run.mask_stride < 1:
         raise ValueError(f"--mask-stride must be >= 1, got {run.mask_stride}")
     path = Path(run.checkpoint)
-    if not path.is_file():
+    if not checkpoint_exists(path):
         raise FileNotFoundError(f"--checkpoint {path} does not exist")
     device = resolve_device(run.device)
     model, state = load_savi(path, device)

@@ -3,10 +3,17 @@
 A checkpoint is a ``torch.save`` dict of plain types and tensors (loaded with ``weights_only=True``)::
 
     format, kind ('pretrain'), preset, config (the SAVi config as a dict), step, model, optimizer, rng, extra
+
+A checkpoint may also be stored split (``split_checkpoint``), for a repository that refuses files over a few MB:
+``NAME.part-000``, ``NAME.part-001``, ... and ``NAME.parts.json`` (part names, total bytes, SHA-256). Loading
+``NAME`` reads the whole file when it exists and otherwise joins the parts, checking size and hash.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
+import json
 import os
 import pickle
 import random
@@ -36,6 +43,70 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def parts_manifest(path: Path) -> Path:
+    """Where the split form of checkpoint ``path`` keeps its list of parts."""
+    path = Path(path)
+    return path.with_name(path.name + ".parts.json")
+
+
+def checkpoint_exists(path: Path) -> bool:
+    """A checkpoint at ``path``, whole or split into parts."""
+    return Path(path).is_file() or parts_manifest(path).is_file()
+
+
+def split_checkpoint(path: Path, part_bytes: int = 4 * 2**20, out: Path | None = None) -> list[Path]:
+    """Write checkpoint ``path`` as parts of at most ``part_bytes`` plus a manifest, next to ``out`` (default:
+    ``path`` itself; the whole file is kept). The parts are verified by loading them back. -> the files written."""
+    path = Path(path)
+    if part_bytes < 1:
+        raise ValueError(f"part size must be positive, got {part_bytes} bytes")
+    load_checkpoint(path)  # refuse to split a damaged file
+    data = path.read_bytes()
+    target = Path(out) if out is not None else path
+    target.parent.mkdir(parents=True, exist_ok=True)
+    for stale in target.parent.glob(target.name + ".part-*"):
+        stale.unlink()
+    names = []
+    for index, start in enumerate(range(0, len(data), part_bytes)):
+        name = f"{target.name}.part-{index:03d}"
+        _write_atomic(target.parent / name, data[start : start + part_bytes])
+        names.append(name)
+    manifest = {"parts": names, "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    _write_atomic(parts_manifest(target), (json.dumps(manifest, indent=1) + "\n").encode())
+    if _join_parts(target) != data:
+        raise CheckpointError(f"the parts of {target} do not read back as {path}")
+    return [target.parent / n for n in names] + [parts_manifest(target)]
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def _join_parts(path: Path) -> bytes:
+    """The bytes of the split checkpoint ``path``; a missing part or a size or hash mismatch is an error."""
+    manifest_path = parts_manifest(path)
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        names, size, digest = manifest["parts"], int(manifest["bytes"]), str(manifest["sha256"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise CheckpointError(f"{manifest_path} is not a readable parts manifest ({error})") from error
+    missing = [n for n in names if not (path.parent / n).is_file()]
+    if missing:
+        raise CheckpointError(f"{path} is split, but its parts {', '.join(missing)} are missing")
+    data = b"".join((path.parent / n).read_bytes() for n in names)
+    if len(data) != size or hashlib.sha256(data).hexdigest() != digest:
+        raise CheckpointError(
+            f"the parts of {path} join to {len(data)} bytes that do not match {manifest_path} "
+            f"({size} bytes, sha256 {digest[:12]}...)"
+        )
+    return data
+
+
 RESUME_ADVICE = "resume from another checkpoint (e.g. checkpoints/best.pt) or start a new run directory"
 
 
@@ -45,10 +116,11 @@ def load_checkpoint(
     """Load a checkpoint; a truncated or corrupt file raises CheckpointError (the file is left as it is) that
     ends with ``advice``: what to do instead (the default is for ``--resume``)."""
     path = Path(path)
-    if not path.exists():
+    if not checkpoint_exists(path):
         raise CheckpointError(f"no checkpoint at {path}")
+    source = path if path.is_file() else io.BytesIO(_join_parts(path))
     try:
-        state = torch.load(path, map_location=map_location, weights_only=True)
+        state = torch.load(source, map_location=map_location, weights_only=True)
     except (RuntimeError, EOFError, OSError, ValueError, pickle.UnpicklingError, zipfile.BadZipFile) as error:
         raise CheckpointError(
             f"{path} is corrupt or truncated ({type(error).__name__}: {error}). It was left in place; {advice}"
@@ -59,7 +131,7 @@ def load_checkpoint(
 
 
 # fields added after checkpoints were first written: a checkpoint without one was made with this value
-LEGACY_DEFAULTS = {"savi.slot_gradient": "full", "pretrain.schedule": "cosine"}
+LEGACY_DEFAULTS = {"savi.slot_gradient": "full", "pretrain.schedule": "cosine", "pretrain.mask_supervision": 0.0}
 
 
 def check_compatible(state: dict[str, Any], kind: str, preset: str, config: dict[str, Any], path: Path) -> None:

@@ -34,12 +34,14 @@ from torch import nn
 from tqdm import tqdm
 
 from sold_agent.config import PresetName, PretrainConfig, SAViConfig, preset, resolve_device, to_dict
+from sold_agent.data.episodes import DatasetError
 from sold_agent.data.offline import EpisodeDataset, to_float_images
 from sold_agent.logging.images import save_png
-from sold_agent.logging.metrics_log import MetricsLog
+from sold_agent.logging.metrics_log import MetricsLog, cut_metrics
 from sold_agent.train.checkpoint import (
     CheckpointError,
     check_compatible,
+    checkpoint_exists,
     load_checkpoint,
     restore_rng,
     rng_state,
@@ -49,6 +51,7 @@ from sold_agent.train.pretrain_savi import RUNTIME_ONLY, evaluate, grid_image, s
 from sold_agent.train.pretrain_target import LABELS, Pretrainable, PretrainTarget, autoencoder_of
 from sold_agent.train.pretrained import load_savi, target_for
 from sold_agent.train.schedule import lr_at
+from sold_agent.world_model.savi.supervision import mask_cross_entropy, slot_targets
 
 # the SAVi helpers keep their old home too (results/savi_pretrain/score.py, benchmarks/savi_step.py)
 __all__ = [
@@ -117,6 +120,9 @@ class PretrainRun:
     micro_batch: int = 0
     """process the batch this many sequences at a time, summing gradients (same step, less memory; SAVi
     only: the CNN's BatchNorm would see each part on its own)"""
+    mask_supervision: float | None = None
+    """S5, privileged (off in every preset): weight of a cross-entropy tying SAVi's masks to the ground-truth
+    segmentation (needs data collected with --segmentation); a diagnostic of what good slots give the agent"""
     max_minutes: float | None = None
     """stop (with a final evaluation, grid and checkpoint) once this much wall time has passed"""
     max_train_core_hours: float | None = None
@@ -174,35 +180,53 @@ def _prepare_run_dir(run: PretrainRun) -> Path:
     out = Path(run.out)
     latest = out / "checkpoints" / "latest.pt"
     if run.resume:
-        if not latest.exists():
+        if not checkpoint_exists(latest):
             raise CheckpointError(f"--resume: {out} has no checkpoints/latest.pt to continue from")
     elif out.exists() and any(out.iterdir()):
-        hint = "pass --resume to continue it" if latest.exists() else "choose a new --out"
+        hint = "pass --resume to continue it" if checkpoint_exists(latest) else "choose a new --out"
         raise FileExistsError(f"{out} is not empty; {hint} (nothing is overwritten)")
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
     return out
 
 
 def train_step(
-    model: nn.Module, optimizer: torch.optim.Optimizer, images: torch.Tensor, grad_clip: float, micro_batch: int = 0
-) -> tuple[float, float]:
+    model: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    images: torch.Tensor,
+    grad_clip: float,
+    micro_batch: int = 0,
+    segmentation: torch.Tensor | None = None,
+    mask_weight: float = 0.0,
+) -> tuple[float, float, float]:
     """One gradient step of an autoencoder (SAVi or CNN) on images (B, T, 3, H, W): MSE, global-norm
-    clipping, Adam. -> (loss, grad norm).
+    clipping, Adam. -> (reconstruction loss, grad norm, mask loss).
+
+    With ``segmentation`` (B, T, H, W) and ``mask_weight`` > 0 (S5, privileged; SAVi only) the objective adds
+    ``mask_weight`` × the masks' cross-entropy to the ground truth (``mask_cross_entropy``); the mask loss
+    returned is 0 without it.
 
     With ``micro_batch`` > 0 the batch is processed that many sequences at a time and the gradients are
     summed, each part's mean loss weighted by its share of the batch: the same loss and gradient as one
     pass (up to float rounding), with the memory of one micro-batch (decision A9).
     """
+    supervised = segmentation is not None and mask_weight > 0
     optimizer.zero_grad(set_to_none=True)
     parts = images.split(micro_batch) if micro_batch > 0 else (images,)
-    loss = 0.0
-    for part in parts:
-        part_loss = model(part).loss * (part.shape[0] / images.shape[0])
-        part_loss.backward()
-        loss += part_loss.item()
+    seg_parts = segmentation.split(micro_batch) if supervised and micro_batch > 0 else (segmentation,)
+    loss, mask_loss = 0.0, 0.0
+    for index, part in enumerate(parts):
+        share = part.shape[0] / images.shape[0]
+        output = model(part)
+        objective = output.loss
+        if supervised:
+            part_mask = mask_cross_entropy(output.decoded.masks, seg_parts[index])
+            objective = objective + mask_weight * part_mask
+            mask_loss += part_mask.item() * share
+        (objective * share).backward()
+        loss += output.loss.item() * share
     grad_norm = float(torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip))
     optimizer.step()
-    return loss, grad_norm
+    return loss, grad_norm, mask_loss
 
 
 def frames_up_to(config: PretrainConfig, steps: int) -> int:
@@ -243,6 +267,11 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
             f"expects {savi_config.image_size}×{savi_config.image_size}"
         )
     train_set.check_window(train_config.seq_len)
+    supervised = train_config.mask_supervision > 0
+    if supervised and target.name != "savi":
+        raise ValueError("--mask-supervision supervises SAVi's masks; the CNN autoencoder has none")
+    if supervised and train_set.shard_segmentation is None:
+        raise DatasetError(f"--mask-supervision needs segmentation: {run.data} was collected without --segmentation")
     if train_config.curriculum and run.steps <= train_config.curriculum[-1][0]:
         frames = train_config.window_at(run.steps - 1)[0]
         print(
@@ -283,6 +312,9 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         frames_before = int(state["extra"].get("frames_seen", frames_up_to(train_config, start)))
         if start >= run.steps:
             print(f"{out}: already at step {start} >= --steps {run.steps}; nothing to do")
+        dropped = cut_metrics(out, start)  # what the interrupted segment logged after its last checkpoint
+        if dropped:
+            print(f"{out}: dropped {dropped} metrics records after step {start}, the checkpoint resumed from")
     resolved = {
         "preset": run.preset,
         "autoencoder": target.name,
@@ -301,6 +333,8 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     (out / "config.json").write_text(json.dumps(resolved, indent=2) + "\n")
 
     val_frames, val_seg = val_set.first_windows(train_config.val_episodes, eval_len)
+    if supervised and val_seg is not None:
+        slot_targets(val_seg, savi_config.num_slots)  # too few slots for the segments: refused before training
     manifest = train_set.manifest  # what the model learnt from: train runs derive pretrain_env_steps from it
     data = {
         "env_id": manifest.env_id,
@@ -329,7 +363,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     frames_seen = frames_before
     log = MetricsLog(out, tensorboard=run.tensorboard)
     last_eval: dict[str, float] = {}
-    running, count, busy = 0.0, 0, 0.0
+    running, running_mask, count, busy = 0.0, 0.0, 0, 0.0
     deadline = None if run.max_minutes is None else time.monotonic() + 60.0 * run.max_minutes
     bar = tqdm(
         total=run.steps,
@@ -347,14 +381,25 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
             for group in optimizer.param_groups:
                 group["lr"] = lr
             frames, batch = train_config.window_at(step)  # S1 curriculum
-            images = to_float_images(train_set.sample(batch, frames, generator))
-            loss, grad_norm = train_step(model, optimizer, images.to(device), train_config.grad_clip, run.micro_batch)
+            if supervised:
+                raw, seg = train_set.sample_with_segmentation(batch, frames, generator)
+            else:
+                raw, seg = train_set.sample(batch, frames, generator), None
+            loss, grad_norm, mask_loss = train_step(
+                model,
+                optimizer,
+                to_float_images(raw).to(device),
+                train_config.grad_clip,
+                run.micro_batch,
+                seg,
+                train_config.mask_supervision,
+            )
             frames_seen += frames * batch
             done = step + 1
             train_cpu = cpu_before + time.process_time() - cpu_start - eval_cpu
             out_of_cpu = run.max_train_core_hours is not None and train_cpu >= 3600.0 * run.max_train_core_hours
             final = done == run.steps or (deadline is not None and time.monotonic() >= deadline) or out_of_cpu
-            running, count = running + loss, count + 1
+            running, running_mask, count = running + loss, running_mask + mask_loss, count + 1
             busy += time.perf_counter() - tick
             bar.update(1)
             if done % train_config.log_every == 0 or final:
@@ -362,6 +407,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                     done,
                     {
                         "train/reconstruction_loss": running / count,
+                        **({"train/mask_loss": running_mask / count} if supervised else {}),
                         "train/lr": lr,
                         "gradients/autoencoder": grad_norm,
                         "train/seconds_per_step": busy / count,
@@ -371,7 +417,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                         "data/frames_seen": float(frames_seen),
                     },
                 )
-                running, count, busy = 0.0, 0, 0.0
+                running, running_mask, count, busy = 0.0, 0.0, 0, 0.0
             improved = False
             if done % train_config.eval_every == 0 or final:
                 eval_start = time.process_time()

@@ -1,0 +1,178 @@
+"""The CPU table of issue 19: sold-state (and pixel sold where it ran) beside the random and scripted-oracle
+bounds on the five tasks of the CPU recipe, each run scored by its 100-episode ``sold-agent evaluate``.
+
+    python -m results.cpu_table results/bounds results/sold_cpu_recipe results/sold_state_reach_family \
+        --out results/tables/cpu_five_tasks
+
+Writes ``OUT.md`` and ``OUT.csv``. A cell is a run's final-step success (%) in its ``evaluate/evals.jsonl``
+(the last record: 100 episodes on the protocol's evaluation seeds), or, for a run without one, its final
+score over its last in-training evaluations (``results.stats.final_value``), marked ``*``. The bounds' runs
+are 100-episode evaluations themselves. Several runs of one method and task are listed in one cell, in the
+order of their folders, and each has a row in the list of runs below the table. Never paper-scale: the
+caption says so and names the preset, steps, wall time and hardware of every run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+from results.collect import AggregationError, load_runs
+from results.stats import final_value
+from sold_envs.protocol import Run, relative_path
+
+FIVE_TASKS = {
+    "SOLD/ReachSpecific-v0": "Reach-Specific",
+    "SOLD/ReachSpecificRelative-v0": "Reach-Specific-Relative",
+    "SOLD/ReachDistinct-v0": "Reach-Distinct",
+    "SOLD/ReachDistinctGroups-v0": "Reach-Distinct-Groups",
+    "SOLD/PushSpecific-v0": "Push-Specific",
+}
+METHOD_ORDER = ("random", "sold-state", "sold", "scripted-oracle")
+ESTIMATE = "*"  # a cell from the in-training evaluations, not a 100-episode `evaluate`
+
+
+@dataclass
+class Score:
+    """One run's entry: where it is, what it scored and what produced it."""
+
+    run: Run
+    success: float | None  # percent
+    episodes: int
+    from_evaluate: bool
+
+    @property
+    def cell(self) -> str:
+        if self.success is None:
+            return "no score"
+        return f"{self.success:.0f}" + ("" if self.from_evaluate else ESTIMATE)
+
+
+def score_of(run: Run) -> Score:
+    """The 100-episode evaluation of a run's last checkpoint when it has one, else its in-training final."""
+    evaluate = run.path / "evaluate" / "evals.jsonl"
+    if evaluate.is_file():
+        lines = [json.loads(line) for line in evaluate.read_text().splitlines() if line.strip()]
+        if lines and lines[-1].get("success_rate") is not None:
+            return Score(run, 100.0 * float(lines[-1]["success_rate"]), int(lines[-1]["n_episodes"]), True)
+    if run.info.budget_env_steps == 0 and run.evals:  # a bound: its one evaluation is the whole run
+        last = run.evals[-1]
+        rate = None if last.success_rate is None else 100.0 * last.success_rate
+        return Score(run, rate, last.n_episodes, True)
+    value = final_value(run, "success")
+    episodes = sum(e.n_episodes for e in run.evals[-3:])
+    return Score(run, value, episodes, False)
+
+
+def wall_time(run: Run) -> str:
+    """Training wall time from run.json's start and end, as '1 h 35 min'; '–' for the bounds or when unknown."""
+    start, end = getattr(run.info, "start_time", None), getattr(run.info, "end_time", None)
+    if not start or not end or run.info.budget_env_steps == 0:
+        return "–"
+    minutes = round((datetime.fromisoformat(end) - datetime.fromisoformat(start)).total_seconds() / 60)
+    return f"{minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f"{minutes} min"
+
+
+def agent_steps(run: Run) -> int:
+    return run.info.budget_env_steps // max(run.info.action_repeat, 1)
+
+
+def build(runs: list[Run], tasks: dict[str, str]) -> tuple[list[str], dict[tuple[str, str], list[Score]]]:
+    """-> (methods in column order, scores per (method, env id)), for the runs of ``tasks`` only."""
+    cells: dict[tuple[str, str], list[Score]] = {}
+    for run in sorted(runs, key=lambda r: str(r.path)):
+        if run.info.env_id in tasks:
+            cells.setdefault((run.info.method, run.info.env_id), []).append(score_of(run))
+    present = {m for m, _ in cells}
+    methods = [m for m in METHOD_ORDER if m in present] + sorted(present - set(METHOD_ORDER))
+    return methods, cells
+
+
+def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
+    methods, cells = build(runs, tasks)
+    if not cells:
+        raise AggregationError(f"none of the runs is on the tasks {', '.join(tasks)}")
+    presets = sorted(
+        {r.info.preset or "unspecified" for r in runs if r.info.budget_env_steps and r.info.env_id in tasks}
+    )
+    lines = [
+        "# The CPU table: state slots and pixels beside the bounds",
+        "",
+        f"**Not paper-scale results.** Runs of the `{'`, `'.join(presets)}` preset(s) on CPUs, far below the "
+        "paper's budgets and hardware; the runs below give the seed, steps, wall time and machine of each.",
+        "",
+        f"Final-step success (%) of the last checkpoint in a 100-episode `sold-agent evaluate` (the protocol's "
+        f"evaluation seeds); {ESTIMATE}: no such evaluation, the run's last in-training evaluations instead. "
+        "`random` and `scripted-oracle` are the untrained bounds (100 episodes each). –: not run.",
+        "",
+        "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",
+        "|---|" + "---:|" * len(methods),
+    ]
+    for env_id, name in tasks.items():
+        row = [" / ".join(s.cell for s in cells.get((m, env_id), [])) or "–" for m in methods]
+        lines.append(f"| {name} | " + " | ".join(row) + " |")
+    lines += [
+        "",
+        "## Runs",
+        "",
+        "| method | task | seed | success (%) | episodes | agent steps | wall time | hardware | folder |",
+        "|---|---|---:|---:|---:|---:|---|---|---|",
+    ]
+    rows = []
+    for env_id, name in tasks.items():
+        for method in methods:
+            for score in cells.get((method, env_id), []):
+                run = score.run
+                folder = relative_path(run.path)
+                lines.append(
+                    f"| `{method}` | {name} | {run.info.seed} | {score.cell} | {score.episodes} | "
+                    f"{agent_steps(run):,} | {wall_time(run)} | {run.info.device or 'unknown'} | `{folder}` |"
+                )
+                rows.append(
+                    {
+                        "method": method,
+                        "env_id": env_id,
+                        "seed": run.info.seed,
+                        "success": score.success,
+                        "episodes": score.episodes,
+                        "from_evaluate": score.from_evaluate,
+                        "agent_steps": agent_steps(run),
+                        "wall_time": wall_time(run),
+                        "preset": run.info.preset,
+                        "hardware": run.info.device,
+                        "folder": folder,
+                    }
+                )
+    markdown = "\n".join(lines) + "\n"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".md").write_text(markdown)
+    with open(out.with_suffix(".csv"), "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return markdown
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m results.cpu_table", description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", help="run directories or folders holding them")
+    parser.add_argument("--out", type=Path, default=Path("results/tables/cpu_five_tasks"),
+                        help="output path without suffix: OUT.md and OUT.csv")  # fmt: skip
+    args = parser.parse_args(argv)
+    try:
+        collected = load_runs(args.runs)
+        print(render(collected.runs, FIVE_TASKS, args.out))
+    except (AggregationError, FileNotFoundError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    print(f"wrote {args.out.with_suffix('.md')} and {args.out.with_suffix('.csv')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

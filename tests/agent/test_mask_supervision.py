@@ -1,0 +1,117 @@
+"""S5 (privileged): SAVi's masks supervised by the ground-truth segmentation. The slot assignment and the
+segment-balanced cross-entropy against hand-computed values, a fixed batch that the loss really teaches, and
+the pre-training flag with its refusals."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+import torch
+from test_pretrain import debug_run
+
+from sold_agent.config import preset
+from sold_agent.data.episodes import DatasetError
+from sold_agent.logging.metrics_log import read_metrics
+from sold_agent.train.checkpoint import CheckpointError
+from sold_agent.train.pretrain import pretrain, train_step
+from sold_agent.world_model.savi.model import SAVi
+from sold_agent.world_model.savi.supervision import mask_cross_entropy, slot_targets
+
+
+def test_segments_go_to_their_fixed_slots():
+    # ids: background, table, robot, object 0, object 4, goal marker
+    ids = torch.tensor([0, 1, 2, 3, 7, 8])
+    assert slot_targets(ids, 7).tolist() == [0, 0, 1, 2, 6, 0]
+    with pytest.raises(ValueError, match=r"segment id 7 would go to slot 6, but SAVi has 3 slots"):
+        slot_targets(ids, 3)
+
+
+def test_the_cross_entropy_is_a_mean_per_segment():
+    # one frame of 4 pixels, 4 slots: three background pixels with mask 0.5 on slot 0, one robot pixel
+    # with 0.25 on slot 1. Per segment: -log 0.5 and -log 0.25; their mean, not the mean over pixels
+    masks = torch.tensor(
+        [
+            [0.5, 0.5, 0.5, 0.25],
+            [0.5, 0.5, 0.5, 0.25],
+            [0.0, 0.0, 0.0, 0.25],
+            [0.0, 0.0, 0.0, 0.25],
+        ]
+    ).view(1, 1, 4, 1, 1, 4)
+    segmentation = torch.tensor([0, 1, 0, 2]).view(1, 1, 1, 4)  # table (1) shares slot 0 with background
+    expected = (math.log(2) + math.log(4)) / 2  # 1.0397; the pixel mean would be 0.8664
+    assert mask_cross_entropy(masks, segmentation).item() == pytest.approx(expected, rel=1e-6)
+    uniform = torch.full((2, 3, 4, 1, 8, 8), 0.25)
+    assert mask_cross_entropy(uniform, torch.randint(0, 5, (2, 3, 8, 8))).item() == pytest.approx(math.log(4))
+
+
+def test_the_supervised_masks_learn_the_segments_of_a_fixed_batch():
+    """Two coloured squares on grey; with the mask loss the decoder's masks come to follow the segmentation."""
+    torch.manual_seed(0)
+    images = torch.full((2, 2, 3, 64, 64), 0.5)
+    segmentation = torch.zeros(2, 2, 64, 64, dtype=torch.uint8)
+    for b in range(2):
+        for t in range(2):
+            r, c = 8 + 20 * b + 4 * t, 10 + 16 * t
+            images[b, t, :, r : r + 12, c : c + 12] = torch.tensor([0.9, 0.1, 0.1])[:, None, None]
+            segmentation[b, t, r : r + 12, c : c + 12] = 2  # robot -> slot 1
+            images[b, t, :, 40:52, 40:52] = torch.tensor([0.1, 0.2, 0.9])[:, None, None]
+            segmentation[b, t, 40:52, 40:52] = 3  # object 0 -> slot 2
+    model = SAVi(preset("debug").savi)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    target = slot_targets(segmentation, 3)
+
+    def agreement() -> float:
+        with torch.no_grad():
+            masks = model(images).decoded.masks.squeeze(3)  # (B, T, N, H, W)
+        # per segment, the share of its pixels whose most probable slot is its own, averaged
+        owner = masks.argmax(dim=2)
+        return sum(float((owner[target == k] == k).float().mean()) for k in range(3)) / 3
+
+    before = agreement()
+    first = None
+    for _ in range(80):
+        _, _, mask_loss = train_step(model, optimizer, images, 1.0, 0, segmentation, 1.0)
+        first = mask_loss if first is None else first
+    assert mask_loss < 0.5 * first, f"mask loss {first:.3f} -> {mask_loss:.3f}"
+    assert agreement() > max(0.8, before + 0.2), f"agreement {before:.2f} -> {agreement():.2f}"
+
+
+def test_pretraining_with_mask_supervision_logs_records_and_pins_it(tiny_data, tmp_path):
+    with pytest.raises(ValueError, match="but SAVi has 3 slots"):  # the debug SAVi: 3 slots for 8 segments
+        pretrain(debug_run(tiny_data, tmp_path / "debug", steps=1, mask_supervision=1.0))
+    out = tmp_path / "run"
+    small = {"preset": "small", "batch_size": 2, "seq_len": 2, "val_episodes": 1, "eval_every": 2, "image_every": 2}
+    pretrain(debug_run(tiny_data, out, steps=2, mask_supervision=0.5, **small))
+    records = read_metrics(out)
+    assert all(r["train/mask_loss"] > 0 for r in records if "train/reconstruction_loss" in r)
+    assert json.loads((out / "config.json").read_text())["pretrain"]["mask_supervision"] == 0.5
+    with pytest.raises(CheckpointError, match=r"pretrain.mask_supervision 0.5 \(this run: 0.0\)"):
+        pretrain(debug_run(tiny_data, out, steps=4, resume=True, **small))
+    with pytest.raises(ValueError, match="the CNN autoencoder has none"):
+        pretrain(debug_run(tiny_data, tmp_path / "cnn", steps=1, autoencoder="cnn", mask_supervision=1.0))
+
+
+def test_mask_supervision_needs_segmentation_and_a_sane_weight(tmp_path):
+    from sold_agent.data.collect import collect
+
+    data = tmp_path / "plain"
+    collect("SOLD/ReachSpecific-v0", out=data, episodes=2, val_episodes=1, episode_steps=3, progress=False)
+    with pytest.raises(DatasetError, match="collected without --segmentation"):
+        pretrain(debug_run(data, tmp_path / "run", steps=1, mask_supervision=1.0, val_episodes=1))
+    with pytest.raises(ValueError, match="mask_supervision must be >= 0"):
+        debug_run(data, tmp_path / "run", steps=1, mask_supervision=-1.0).configs()
+
+
+def test_windows_with_segmentation_are_the_plain_windows(tiny_data):
+    from sold_agent.data.offline import EpisodeDataset
+
+    data = EpisodeDataset.load(tiny_data, "train")
+    plain = data.sample(3, 4, torch.Generator().manual_seed(5))
+    frames, segmentation = data.sample_with_segmentation(3, 4, torch.Generator().manual_seed(5))
+    assert torch.equal(plain, frames) and segmentation.shape == (3, 4, 64, 64)
+    # each window's segmentation is its frames': the robot's pixels are never the background's colour
+    assert (segmentation == 2).any() and torch.equal(
+        segmentation, data.sample_with_segmentation(3, 4, torch.Generator().manual_seed(5))[1]
+    )

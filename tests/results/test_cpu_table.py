@@ -1,0 +1,61 @@
+"""The five-task CPU table (issue 19): cells from 100-episode evaluations, in-training finals marked, the
+bounds as their own columns, the paper-scale warning, and the committed runs."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+from test_aggregate import ROOT, make_run
+
+from results.cpu_table import FIVE_TASKS, main
+from sold_envs.protocol import EvalRecord
+
+
+def _evaluate(run: Path, successes: int, episodes: int = 100) -> None:
+    finals = [i < successes for i in range(episodes)]
+    record = EvalRecord.from_episodes(30_000, [1.0] * episodes, finals, finals, wall_time=0.0)
+    (run / "evaluate").mkdir()
+    (run / "evaluate" / "evals.jsonl").write_text(json.dumps(record.__dict__) + "\n")
+
+
+def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    reach, push = "SOLD/ReachSpecific-v0", "SOLD/PushSpecific-v0"
+    evaluated = make_run(runs, "sold-state", reach, 0, 40.0, budget=30_000, every=10_000)  # finals: 40 %
+    _evaluate(evaluated, 73)
+    make_run(runs, "sold-state", push, 0, 20.0, budget=30_000, every=10_000)  # no evaluate/: its finals
+    make_run(runs, "random", reach, 0, 1.0, preset=None, budget=0, n_evals=1, n_episodes=100)
+    make_run(runs, "scripted-oracle", reach, 0, 100.0, preset=None, budget=0, n_evals=1, n_episodes=100)
+    make_run(runs, "sold-state", "SOLD/PickSpecific-v0", 0, 90.0)  # not one of the five: left out
+    out = tmp_path / "table"
+    assert main([str(runs), "--out", str(out)]) == 0
+    markdown = out.with_suffix(".md").read_text()
+    assert "**Not paper-scale results.**" in markdown and "Pick-Specific" not in markdown
+    header = next(line for line in markdown.splitlines() if line.startswith("| Task"))
+    assert header == "| Task | `random` | `sold-state` | `scripted-oracle` |"
+    rows = {line.split(" | ")[0][2:]: line for line in markdown.splitlines() if line.startswith("| ")}
+    assert rows["Reach-Specific"] == "| Reach-Specific | 1 | 73 | 100 |"
+    assert rows["Push-Specific"] == "| Push-Specific | – | 20* | – |"
+    assert rows["Reach-Distinct"] == "| Reach-Distinct | – | – | – |"
+    table = list(csv.DictReader(open(out.with_suffix(".csv"))))
+    evaluated_row = next(r for r in table if r["method"] == "sold-state" and r["env_id"] == reach)
+    assert evaluated_row["episodes"] == "100" and evaluated_row["from_evaluate"] == "True"
+    assert evaluated_row["agent_steps"] == "15000"
+
+
+def test_no_run_on_the_five_tasks_is_an_error(tmp_path, capsys):
+    make_run(tmp_path / "runs", "sold-state", "SOLD/PickSpecific-v0", 0, 90.0)
+    assert main([str(tmp_path / "runs"), "--out", str(tmp_path / "t")]) == 1
+    assert "none of the runs is on the tasks" in capsys.readouterr().err
+
+
+def test_the_committed_runs_render_every_task_with_both_bounds(tmp_path):
+    folders = ["bounds", "sold_cpu_recipe", "sold_state_reach_family"]
+    assert main([str(ROOT / "results" / f) for f in folders] + ["--out", str(tmp_path / "t")]) == 0
+    table = list(csv.DictReader(open(tmp_path / "t.csv")))
+    for env_id in FIVE_TASKS:
+        methods = {r["method"] for r in table if r["env_id"] == env_id}
+        assert {"random", "scripted-oracle", "sold-state"} <= methods, (env_id, methods)
+    assert all(r["from_evaluate"] == "True" and r["episodes"] == "100" for r in table)
