@@ -33,7 +33,7 @@ FIVE_TASKS = {
     "SOLD/ReachDistinctGroups-v0": "Reach-Distinct-Groups",
     "SOLD/PushSpecific-v0": "Push-Specific",
 }
-METHOD_ORDER = ("random", "sold-state", "sold", "scripted-oracle")
+METHOD_ORDER = ("random", "sold-state", "sold", "sold-mask-supervised", "scripted-oracle")
 ESTIMATE = "*"  # a cell from the in-training evaluations, not a 100-episode `evaluate`
 
 

@@ -115,3 +115,26 @@ def test_windows_with_segmentation_are_the_plain_windows(tiny_data):
     assert (segmentation == 2).any() and torch.equal(
         segmentation, data.sample_with_segmentation(3, 4, torch.Generator().manual_seed(5))[1]
     )
+
+
+def test_sold_on_a_mask_supervised_savi_is_its_own_privileged_method(tiny_data, tmp_path):
+    from sold_agent.train.checkpoint import load_checkpoint, save_checkpoint
+    from sold_agent.train.loop import _config
+    from sold_agent.train.run import MASK_SUPERVISED, TrainRun, method_name
+
+    out = tmp_path / "savi"
+    pretrain(debug_run(tiny_data, out, steps=1))
+    plain = out / "checkpoints" / "latest.pt"
+    state = load_checkpoint(plain)
+    state["config"] = {**state["config"], "pretrain.mask_supervision": 0.25}
+    supervised = tmp_path / "supervised.pt"
+    save_checkpoint(supervised, {k: v for k, v in state.items() if k != "format"})
+
+    def train_run(savi):
+        return TrainRun(env="SOLD/ReachSpecific-v0", steps=10, preset="debug", device="cpu", savi=savi)
+
+    assert method_name(train_run(plain)) == "sold"
+    assert method_name(train_run(supervised)) == MASK_SUPERVISED
+    assert method_name(train_run(None)) == "sold"  # pre-trains its own SAVi, unsupervised
+    assert _config(train_run(supervised), preset("debug"))["savi_mask_supervision"] == 0.25
+    assert "savi_mask_supervision" not in _config(train_run(plain), preset("debug"))

@@ -41,7 +41,7 @@ from sold_agent.train.autoencoder_init import (
 )
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, restore_rng, rng_state, save_checkpoint
 from sold_agent.train.pretrain import hardware
-from sold_agent.train.pretrain_target import data_env_steps
+from sold_agent.train.pretrain_target import data_env_steps, mask_supervision_of
 from sold_agent.train.run import TrainRun, run_dir, run_info, run_path
 
 LOGS = ("metrics.jsonl", "episodes.jsonl", "evals.jsonl")
@@ -154,6 +154,8 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
     else:
         # relative to the working directory where it lies below it: no machine's absolute paths in run.json
         config["savi_checkpoint"] = relative_path(run.savi) if run.savi else "pretrain/savi/checkpoints/best.pt"
+        if run.savi and run.autoencoder == "savi" and mask_supervision_of(Path(run.savi)) > 0:
+            config["savi_mask_supervision"] = mask_supervision_of(Path(run.savi))  # S5: privileged masks
     pretrains_here = run.autoencoder != "state" and not run.from_scratch and (run.savi or run.cnn) is None
     if pretrains_here:  # what the SAVi (or CNN) it pre-trains first learns from: the preset's count or the user's
         episodes = pretrain_episodes(run)

@@ -98,3 +98,10 @@ def data_env_steps(state: dict[str, Any], action_repeat: int) -> int | None:
         return None
     repeat = int(data.get("env_kwargs", {}).get("action_repeat", action_repeat))
     return int(data["train_episodes"]) * int(data["episode_steps"]) * repeat
+
+
+def mask_supervision_of(path: Path) -> float:
+    """The S5 mask-supervision weight a SAVi pre-training checkpoint was trained with (0: unsupervised, as in
+    the paper); a SOLD run on a SAVi with weight > 0 is a privileged variant of SOLD."""
+    state = read_pretrained(path, "savi")
+    return float(state.get("config", {}).get("pretrain.mask_supervision", 0.0))

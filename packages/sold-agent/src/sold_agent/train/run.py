@@ -57,9 +57,17 @@ class TrainRun:
     progress: bool | None = None
 
 
+MASK_SUPERVISED = "sold-mask-supervised"
+
+
 def method_name(run: TrainRun) -> str:
-    """The method in the results: SOLD, the w/o-OCE ablation with the CNN autoencoder (B3), or SOLD on
-    privileged state slots (R5)."""
+    """The method in the results: SOLD, the w/o-OCE ablation with the CNN autoencoder (B3), SOLD on
+    privileged state slots (R5), or SOLD on a SAVi pre-trained with the ground-truth masks (S5, privileged)."""
+    if run.autoencoder == "savi" and run.savi is not None:
+        from sold_agent.train.pretrain_target import mask_supervision_of
+
+        if mask_supervision_of(Path(run.savi)) > 0:
+            return MASK_SUPERVISED
     return {"savi": "sold", "cnn": "sold-wo-oce", "state": "sold-state"}[run.autoencoder]
 
 
