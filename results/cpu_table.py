@@ -5,7 +5,8 @@ bounds on the five tasks of the CPU recipe, each run scored by its 100-episode `
         --out results/tables/cpu_five_tasks
 
 Writes ``OUT.md`` and ``OUT.csv``. A cell is a run's final-step success (%) in its ``evaluate/evals.jsonl``
-(the last record: 100 episodes on the protocol's evaluation seeds), or, for a run without one, its final
+(the last record, if it scored the run's last checkpoint: 100 episodes on the protocol's evaluation seeds), or,
+for a run without one, its final
 score over its last in-training evaluations (``results.stats.final_value``), marked ``*``. The bounds' runs
 are 100-episode evaluations themselves. Several runs of one method and task are listed in one cell, in the
 order of their folders, and each has a row in the list of runs below the table. Never paper-scale: the
@@ -58,8 +59,11 @@ def score_of(run: Run) -> Score:
     evaluate = run.path / "evaluate" / "evals.jsonl"
     if evaluate.is_file():
         lines = [json.loads(line) for line in evaluate.read_text().splitlines() if line.strip()]
-        if lines and lines[-1].get("success_rate") is not None:
-            return Score(run, 100.0 * float(lines[-1]["success_rate"]), int(lines[-1]["n_episodes"]), True)
+        last = lines[-1] if lines else {}
+        # an evaluation of an earlier checkpoint (the run went on after it) does not score the run
+        current = bool(run.evals) and last.get("env_steps") == run.evals[-1].env_steps
+        if current and last.get("success_rate") is not None:
+            return Score(run, 100.0 * float(last["success_rate"]), int(last["n_episodes"]), True)
     if run.info.budget_env_steps == 0 and run.evals:  # a bound: its one evaluation is the whole run
         last = run.evals[-1]
         rate = None if last.success_rate is None else 100.0 * last.success_rate
@@ -106,8 +110,9 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         f"**Not paper-scale results.** Runs of the `{'`, `'.join(presets)}` preset(s) on CPUs, far below the "
         "paper's budgets and hardware; the runs below give the seed, steps, wall time and machine of each.",
         "",
-        f"Final-step success (%) of the last checkpoint in a 100-episode `sold-agent evaluate` (the protocol's "
-        f"evaluation seeds); {ESTIMATE}: no such evaluation, the run's last in-training evaluations instead. "
+        f"Final-step success (%) of the last checkpoint in its `sold-agent evaluate` (100 episodes on the "
+        f"protocol's evaluation seeds unless the runs below say otherwise); {ESTIMATE}: no evaluation of the last "
+        "checkpoint, the run's last in-training evaluations instead. "
         "`random` and `scripted-oracle` are the untrained bounds (100 episodes each). –: not run.",
         "",
         "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",

@@ -41,9 +41,9 @@ def test_the_cross_entropy_is_a_mean_per_segment():
     ).view(1, 1, 4, 1, 1, 4)
     segmentation = torch.tensor([0, 1, 0, 2]).view(1, 1, 1, 4)  # table (1) shares slot 0 with background
     expected = (math.log(2) + math.log(4)) / 2  # 1.0397; the pixel mean would be 0.8664
-    assert mask_cross_entropy(masks, segmentation).item() == pytest.approx(expected, rel=1e-6)
+    assert mask_cross_entropy(masks, segmentation).item() == pytest.approx(expected, rel=1e-5)  # EPS inside the log
     uniform = torch.full((2, 3, 4, 1, 8, 8), 0.25)
-    assert mask_cross_entropy(uniform, torch.randint(0, 5, (2, 3, 8, 8))).item() == pytest.approx(math.log(4))
+    assert mask_cross_entropy(uniform, torch.randint(0, 5, (2, 3, 8, 8))).item() == pytest.approx(math.log(4), rel=1e-5)
 
 
 def test_the_supervised_masks_learn_the_segments_of_a_fixed_batch():
@@ -110,11 +110,33 @@ def test_windows_with_segmentation_are_the_plain_windows(tiny_data):
     data = EpisodeDataset.load(tiny_data, "train")
     plain = data.sample(3, 4, torch.Generator().manual_seed(5))
     frames, segmentation = data.sample_with_segmentation(3, 4, torch.Generator().manual_seed(5))
-    assert torch.equal(plain, frames) and segmentation.shape == (3, 4, 64, 64)
-    # each window's segmentation is its frames': the robot's pixels are never the background's colour
-    assert (segmentation == 2).any() and torch.equal(
-        segmentation, data.sample_with_segmentation(3, 4, torch.Generator().manual_seed(5))[1]
-    )
+    assert torch.equal(plain, frames)
+    # the same draws, made by hand: episodes, then starts; each window's segmentation is its frames'
+    generator = torch.Generator().manual_seed(5)
+    episodes = torch.randint(len(data), (3,), generator=generator)
+    starts = torch.randint(data.episode_length - 4 + 1, (3,), generator=generator)
+    for k in range(3):
+        steps = slice(int(starts[k]), int(starts[k]) + 4)
+        assert torch.equal(frames[k], data.frames[episodes[k], steps])
+        assert torch.equal(segmentation[k], data.segmentation[episodes[k], steps])
+
+
+def test_each_micro_batch_is_scored_against_its_own_segmentation(monkeypatch):
+    from sold_agent.train import pretrain as pretrain_module
+
+    seen = []
+    real = pretrain_module.mask_cross_entropy
+
+    def spy(masks, segmentation):
+        seen.append(segmentation.clone())
+        return real(masks, segmentation)
+
+    monkeypatch.setattr(pretrain_module, "mask_cross_entropy", spy)
+    images = torch.rand(5, 2, 3, 64, 64)
+    segmentation = torch.arange(5, dtype=torch.uint8).view(5, 1, 1, 1).expand(5, 2, 64, 64) % 4  # id per sequence
+    model = SAVi(preset("debug").savi)
+    train_step(model, torch.optim.Adam(model.parameters()), images, 0.05, 2, segmentation, 1.0)
+    assert [part[:, 0, 0, 0].tolist() for part in seen] == [[0, 1], [2, 3], [0]]
 
 
 def test_sold_on_a_mask_supervised_savi_is_its_own_privileged_method(tiny_data, tmp_path):

@@ -97,3 +97,22 @@ def test_the_command_splits_and_refuses_a_corrupt_checkpoint(two_steps, tmp_path
     assert exit_info.value.code == 2
     assert "corrupt or truncated" in capsys.readouterr().err
     assert not list(tmp_path.glob("broken.pt.part-*"))
+
+
+def test_parts_follow_every_later_save_and_a_stale_pair_is_refused(two_steps, tmp_path):
+    from sold_agent.train.checkpoint import save_checkpoint
+
+    latest = tmp_path / "latest.pt"
+    shutil.copy(two_steps, latest)
+    split_checkpoint(latest, part_bytes=latest.stat().st_size // 2 + 1)
+    state = load_checkpoint(latest)
+    state["step"] = 99  # a later save, as a resumed run makes it
+    save_checkpoint(latest, {k: v for k, v in state.items() if k != "format"})
+    whole = latest.read_bytes()
+    latest.unlink()
+    assert load_checkpoint(latest)["step"] == 99  # the parts were rewritten with the whole file
+    latest.write_bytes(whole[:-1] + bytes([whole[-1] ^ 1]))  # a whole file that differs from its parts
+    with pytest.raises(CheckpointError, match="hold different checkpoints"):
+        load_checkpoint(latest)
+    with pytest.raises(FileExistsError, match="would be hidden"):
+        split_checkpoint(two_steps, out=latest)

@@ -13,9 +13,9 @@ from results.cpu_table import FIVE_TASKS, main
 from sold_envs.protocol import EvalRecord
 
 
-def _evaluate(run: Path, successes: int, episodes: int = 100) -> None:
+def _evaluate(run: Path, successes: int, episodes: int = 100, env_steps: int = 30_000) -> None:
     finals = [i < successes for i in range(episodes)]
-    record = EvalRecord.from_episodes(30_000, [1.0] * episodes, finals, finals, wall_time=0.0)
+    record = EvalRecord.from_episodes(env_steps, [1.0] * episodes, finals, finals, wall_time=0.0)
     (run / "evaluate").mkdir()
     (run / "evaluate" / "evals.jsonl").write_text(json.dumps(record.__dict__) + "\n")
 
@@ -26,6 +26,8 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     evaluated = make_run(runs, "sold-state", reach, 0, 40.0, budget=30_000, every=10_000)  # finals: 40 %
     _evaluate(evaluated, 73)
     make_run(runs, "sold-state", push, 0, 20.0, budget=30_000, every=10_000)  # no evaluate/: its finals
+    stale = make_run(runs, "sold-state", "SOLD/ReachDistinct-v0", 0, 30.0, budget=30_000, every=10_000)
+    _evaluate(stale, 90, env_steps=20_000)  # an earlier checkpoint's evaluation: not the run's score
     make_run(runs, "random", reach, 0, 1.0, preset=None, budget=0, n_evals=1, n_episodes=100)
     make_run(runs, "scripted-oracle", reach, 0, 100.0, preset=None, budget=0, n_evals=1, n_episodes=100)
     make_run(runs, "sold-state", "SOLD/PickSpecific-v0", 0, 90.0)  # not one of the five: left out
@@ -38,7 +40,8 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     rows = {line.split(" | ")[0][2:]: line for line in markdown.splitlines() if line.startswith("| ")}
     assert rows["Reach-Specific"] == "| Reach-Specific | 1 | 73 | 100 |"
     assert rows["Push-Specific"] == "| Push-Specific | – | 20* | – |"
-    assert rows["Reach-Distinct"] == "| Reach-Distinct | – | – | – |"
+    assert rows["Reach-Distinct"] == "| Reach-Distinct | – | 30* | – |"
+    assert rows["Reach-Distinct-Groups"] == "| Reach-Distinct-Groups | – | – | – |"
     table = list(csv.DictReader(open(out.with_suffix(".csv"))))
     evaluated_row = next(r for r in table if r["method"] == "sold-state" and r["env_id"] == reach)
     assert evaluated_row["episodes"] == "100" and evaluated_row["from_evaluate"] == "True"

@@ -130,6 +130,8 @@ class SplitCheckpoint:
 def _split(args: SplitCheckpoint) -> None:
     from sold_agent.train.checkpoint import split_checkpoint
 
+    if not args.part_mb > 0:
+        raise ValueError(f"--part-mb must be > 0, got {args.part_mb}")
     files = split_checkpoint(args.checkpoint, math.ceil(args.part_mb * 2**20), args.out)
     print(json.dumps({"files": [str(f) for f in files], "bytes": [f.stat().st_size for f in files]}))
 

@@ -41,6 +41,14 @@ def background_ids() -> tuple[int, ...]:
     return (BACKGROUND, TABLE, ROBOT)
 
 
+def entity_ids() -> tuple[int, int, int]:
+    """(robot id, object 0's id, goal marker id) of the segmentation (sold_envs.core.segmentation); objects
+    i = 0..4 are object 0's id + i."""
+    from sold_envs.core.segmentation import FIRST_OBJECT, GOAL, ROBOT
+
+    return ROBOT, FIRST_OBJECT, GOAL
+
+
 def scene_ids() -> tuple[int, ...]:
     """Segment ids of the static scene only (background, table): FG-ARI with the robot counted as a segment."""
     from sold_envs.core.segmentation import BACKGROUND, TABLE

@@ -54,7 +54,16 @@ def cut_metrics(run_dir: Path, step: int) -> int:
     if not path.exists():
         return 0
     lines = [line for line in path.read_text().splitlines() if line.strip()]
-    kept = [line for line in lines if json.loads(line)["step"] <= step]
+    kept = []
+    for number, line in enumerate(lines):
+        try:
+            record_step = json.loads(line)["step"]
+        except (ValueError, KeyError, TypeError):
+            if number == len(lines) - 1:  # a line cut short when the process was killed: dropped
+                continue
+            raise ValueError(f"{path}: line {number + 1} is not a metrics record") from None
+        if record_step <= step:
+            kept.append(line)
     if len(kept) < len(lines):
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text("".join(line + "\n" for line in kept))

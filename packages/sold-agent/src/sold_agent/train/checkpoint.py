@@ -32,7 +32,9 @@ class CheckpointError(RuntimeError):
 
 
 def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
-    """Write ``state`` to a temporary file next to ``path``, flush it to disk, then rename over ``path``."""
+    """Write ``state`` to a temporary file next to ``path``, flush it to disk, then rename over ``path``. Where
+    ``path`` is also kept split (a ``.parts.json`` beside it), the parts are rewritten too, with the same part
+    size, so that they never fall behind the whole file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -41,6 +43,9 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
         handle.flush()
         os.fsync(handle.fileno())
     os.replace(tmp, path)
+    if parts_manifest(path).is_file():
+        first = path.with_name(f"{path.name}.part-000")
+        split_checkpoint(path, first.stat().st_size if first.is_file() else DEFAULT_PART_BYTES)
 
 
 def parts_manifest(path: Path) -> Path:
@@ -54,15 +59,22 @@ def checkpoint_exists(path: Path) -> bool:
     return Path(path).is_file() or parts_manifest(path).is_file()
 
 
-def split_checkpoint(path: Path, part_bytes: int = 4 * 2**20, out: Path | None = None) -> list[Path]:
+DEFAULT_PART_BYTES = 4 * 2**20
+
+
+def split_checkpoint(path: Path, part_bytes: int = DEFAULT_PART_BYTES, out: Path | None = None) -> list[Path]:
     """Write checkpoint ``path`` as parts of at most ``part_bytes`` plus a manifest, next to ``out`` (default:
-    ``path`` itself; the whole file is kept). The parts are verified by loading them back. -> the files written."""
+    ``path`` itself; the whole file is kept). The parts are verified by reading them back. -> the files written."""
     path = Path(path)
     if part_bytes < 1:
         raise ValueError(f"part size must be positive, got {part_bytes} bytes")
-    load_checkpoint(path)  # refuse to split a damaged file
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint file at {path} to split")
+    _load_file(path, RESUME_ADVICE)  # refuse to split a damaged file
     data = path.read_bytes()
     target = Path(out) if out is not None else path
+    if target != path and target.exists():
+        raise FileExistsError(f"{target} exists as a whole file: its parts would be hidden behind it when loading")
     target.parent.mkdir(parents=True, exist_ok=True)
     for stale in target.parent.glob(target.name + ".part-*"):
         stale.unlink()
@@ -95,6 +107,8 @@ def _join_parts(path: Path) -> bytes:
         names, size, digest = manifest["parts"], int(manifest["bytes"]), str(manifest["sha256"])
     except (OSError, ValueError, KeyError, TypeError) as error:
         raise CheckpointError(f"{manifest_path} is not a readable parts manifest ({error})") from error
+    if names != [f"{path.name}.part-{i:03d}" for i in range(len(names))]:
+        raise CheckpointError(f"{manifest_path} names parts other than {path.name}.part-000, -001, ...")
     missing = [n for n in names if not (path.parent / n).is_file()]
     if missing:
         raise CheckpointError(f"{path} is split, but its parts {', '.join(missing)} are missing")
@@ -118,6 +132,18 @@ def load_checkpoint(
     path = Path(path)
     if not checkpoint_exists(path):
         raise CheckpointError(f"no checkpoint at {path}")
+    if path.is_file() and parts_manifest(path).is_file():
+        digest = json.loads(parts_manifest(path).read_text()).get("sha256")
+        if hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+            raise CheckpointError(
+                f"{path} and its parts ({parts_manifest(path).name}) hold different checkpoints: remove the "
+                f"stale one, or rewrite the parts with `sold-agent split-checkpoint {path}`"
+            )
+    return _load_file(path, advice, map_location)
+
+
+def _load_file(path: Path, advice: str, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """torch.load of a whole checkpoint file, or of its joined parts where there is no whole file."""
     source = path if path.is_file() else io.BytesIO(_join_parts(path))
     try:
         state = torch.load(source, map_location=map_location, weights_only=True)
@@ -146,7 +172,10 @@ def check_compatible(state: dict[str, Any], kind: str, preset: str, config: dict
         if saved.get(key, LEGACY_DEFAULTS.get(key)) != config.get(key, LEGACY_DEFAULTS.get(key)):
             problems.append(f"{key} {saved.get(key)!r} (this run: {config.get(key)!r})")
     if problems:
-        raise CheckpointError(f"{path} was made with a different model: " + "; ".join(problems))
+        hint = ""
+        if any(p.startswith("pretrain.") for p in problems):
+            hint = " (pre-training settings are flags of the same name: pass the checkpoint's values to resume)"
+        raise CheckpointError(f"{path} was made with a different model: " + "; ".join(problems) + hint)
 
 
 def rng_state(generator: torch.Generator) -> dict[str, Any]:

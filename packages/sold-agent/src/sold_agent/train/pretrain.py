@@ -207,7 +207,8 @@ def train_step(
 
     With ``micro_batch`` > 0 the batch is processed that many sequences at a time and the gradients are
     summed, each part's mean loss weighted by its share of the batch: the same loss and gradient as one
-    pass (up to float rounding), with the memory of one micro-batch (decision A9).
+    pass (up to float rounding), with the memory of one micro-batch (decision A9). S5's mask loss is the
+    exception: it balances the slots within each part, which only approximates the whole batch's balance.
     """
     supervised = segmentation is not None and mask_weight > 0
     optimizer.zero_grad(set_to_none=True)
@@ -282,6 +283,8 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     eval_len = min(train_config.eval_seq_len, val_set.episode_length)
     if eval_len < train_config.eval_seq_len:
         print(f"validation episodes have {val_set.episode_length} frames: scoring {eval_len}-frame sequences")
+    if supervised:  # too few slots for the segments: refused before the run folder is made
+        slot_targets(val_set.segmentation, savi_config.num_slots)
     out = _prepare_run_dir(run)
     model_config = _model_config(target, train_config)
 
@@ -333,8 +336,6 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     (out / "config.json").write_text(json.dumps(resolved, indent=2) + "\n")
 
     val_frames, val_seg = val_set.first_windows(train_config.val_episodes, eval_len)
-    if supervised and val_seg is not None:
-        slot_targets(val_seg, savi_config.num_slots)  # too few slots for the segments: refused before training
     manifest = train_set.manifest  # what the model learnt from: train runs derive pretrain_env_steps from it
     data = {
         "env_id": manifest.env_id,

@@ -10,6 +10,7 @@ so loading refuses the wrong kind.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any, Literal, Protocol
 
@@ -102,6 +103,16 @@ def data_env_steps(state: dict[str, Any], action_repeat: int) -> int | None:
 
 def mask_supervision_of(path: Path) -> float:
     """The S5 mask-supervision weight a SAVi pre-training checkpoint was trained with (0: unsupervised, as in
-    the paper); a SOLD run on a SAVi with weight > 0 is a privileged variant of SOLD."""
-    state = read_pretrained(path, "savi")
+    the paper); a SOLD run on a SAVi with weight > 0 is a privileged variant of SOLD. Read once per file
+    version (the run's folder, record and config each ask)."""
+    path = Path(path)
+    manifest = path.with_name(path.name + ".parts.json")
+    stamp = (path if path.is_file() else manifest).stat().st_mtime_ns if (path.is_file() or manifest.is_file()) else 0
+    return _mask_supervision(str(path.resolve()), stamp)
+
+
+@functools.lru_cache(maxsize=8)
+def _mask_supervision(path: str, stamp: int) -> float:
+    del stamp  # part of the cache key only
+    state = read_pretrained(Path(path), "savi")
     return float(state.get("config", {}).get("pretrain.mask_supervision", 0.0))

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import torch
 
 from sold_agent.config import PresetName
-from sold_agent.train.checkpoint import CheckpointError
+from sold_agent.train.checkpoint import CheckpointError, checkpoint_exists
 
 
 @dataclass
@@ -80,7 +80,7 @@ def run_path(run: TrainRun) -> Path:
 def run_dir(run: TrainRun) -> Path:
     out = run_path(run)
     if run.resume:
-        if not (out / "checkpoints" / "latest.pt").exists():
+        if not checkpoint_exists(out / "checkpoints" / "latest.pt"):
             raise CheckpointError(f"--resume: {out} has no checkpoints/latest.pt")
         return out
     if out.exists() and any(out.iterdir()):

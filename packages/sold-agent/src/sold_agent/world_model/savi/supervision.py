@@ -11,22 +11,28 @@ segment is tied to a fixed slot (our initial slots are learned, so slot k can sp
 | 3 + i, object i                          | 2 + i |
 
 The loss is a cross-entropy between the decoder's per-pixel slot masks and that assignment, balanced over the
-segments present in the batch (each counts equally), so that an object of 30 pixels weighs as much as the
-table of 2,000.
+slots that own pixels in the batch (each slot's pixels are averaged, then the slots), so that an object of 30
+pixels weighs as much as the table and background of 3,000 (those two share slot 0, pixel-weighted). The goal
+marker of Push and Pick goes to slot 0 as well: it is part of the table's look, and every object keeps its slot;
+a run on those tasks that needs the goal as its own slot would have to give it one.
 """
 
 from __future__ import annotations
 
 import torch
 
-BACKGROUND_IDS, ROBOT_ID, FIRST_OBJECT_ID, GOAL_ID = (0, 1), 2, 3, 8
+from sold_agent import envs
+
+EPS = 1e-6  # added inside the log: a pixel held by the wrong slot still gets a gradient (a clamp would give 0)
 
 
 def slot_targets(segmentation: torch.Tensor, num_slots: int) -> torch.Tensor:
     """segmentation (...) ground-truth ids -> (...) long: the slot each pixel is assigned to (table above)."""
+    robot, first_object, goal = envs.entity_ids()
     seg = segmentation.long()
-    target = torch.where(seg >= ROBOT_ID, seg - 1, torch.zeros_like(seg))
-    target = torch.where(seg == GOAL_ID, torch.zeros_like(seg), target)
+    target = torch.zeros_like(seg)  # background, table
+    target = torch.where(seg == robot, torch.ones_like(seg), target)
+    target = torch.where((seg >= first_object) & (seg < goal), seg - first_object + 2, target)
     if target.numel() and int(target.max()) >= num_slots:
         raise ValueError(
             f"mask supervision needs a slot per segment: segment id {int(seg[target >= num_slots].max())} "
@@ -41,7 +47,7 @@ def mask_cross_entropy(masks: torch.Tensor, segmentation: torch.Tensor) -> torch
     masks = masks.squeeze(3)  # (B, T, N, H, W)
     target = slot_targets(segmentation.to(masks.device), masks.shape[2])
     owned = masks.gather(2, target.unsqueeze(2)).squeeze(2)  # (B, T, H, W)
-    nll = -owned.clamp_min(1e-6).log()
+    nll = -(owned + EPS).log()
     flat_target, flat_nll = target.flatten(), nll.flatten()
     counts = torch.bincount(flat_target, minlength=masks.shape[2]).to(nll.dtype)
     sums = torch.zeros_like(counts).scatter_add_(0, flat_target, flat_nll)
