@@ -3,9 +3,9 @@
     python results/state_diagnosis.py RUN --episodes 12 --out RUN/state_diagnosis.png
 
 Needs the agent's venv (torch) with matplotlib, and a `sold-agent train --autoencoder state` run (its
-checkpoints/latest.pt). It plays three kinds of episodes on seeds ``--seed`` on (default 7,000,000, disjoint from training and from
-the evaluation seeds 123-222): the task's scripted oracle (which reaches and pushes the target), uniform random
-actions, and the run's own policy (mean actions). On them it measures, with the run's models:
+checkpoints/latest.pt). It plays three kinds of episodes on seeds ``--seed`` on (default 7,000,000, disjoint
+from training and from the evaluation seeds 123-222): the task's scripted oracle (which reaches and pushes the
+target), uniform random actions, and the run's own policy (mean actions). On them it measures, with the run's models:
 
 1. **dynamics**: open-loop error (cm) of the predicted positions of the gripper, the target object and the
    other objects, per imagined step, from every window of context C + horizon H on the true actions; split
