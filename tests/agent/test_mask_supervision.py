@@ -17,31 +17,37 @@ from sold_agent.logging.metrics_log import read_metrics
 from sold_agent.train.checkpoint import CheckpointError
 from sold_agent.train.pretrain import pretrain, train_step
 from sold_agent.world_model.savi.model import SAVi
-from sold_agent.world_model.savi.supervision import mask_cross_entropy, slot_targets
+from sold_agent.world_model.savi.supervision import check_slots, entity_classes, mask_cross_entropy, matched_slots
 
 
-def test_segments_go_to_their_fixed_slots():
+def test_segments_group_into_entities_and_too_few_slots_are_refused():
     # ids: background, table, robot, object 0, object 4, goal marker
     ids = torch.tensor([0, 1, 2, 3, 7, 8])
-    assert slot_targets(ids, 7).tolist() == [0, 0, 1, 2, 6, 0]
-    with pytest.raises(ValueError, match=r"segment id 7 would go to slot 6, but SAVi has 3 slots"):
-        slot_targets(ids, 3)
+    assert entity_classes(ids).tolist() == [0, 0, 1, 2, 6, 0]
+    check_slots(ids.view(1, 1, 1, 6), 4)  # scene, robot, object 0, object 4: four entities
+    with pytest.raises(ValueError, match=r"a sequence shows 4 \(scene, robot and objects\), but SAVi has 3 slots"):
+        check_slots(ids.view(1, 1, 1, 6), 3)
 
 
-def test_the_cross_entropy_is_a_mean_per_segment():
-    # one frame of 4 pixels, 4 slots: three background pixels with mask 0.5 on slot 0, one robot pixel
-    # with 0.25 on slot 1. Per segment: -log 0.5 and -log 0.25; their mean, not the mean over pixels
+def test_entities_are_matched_to_the_slots_that_cover_them():
+    # one frame of 4 pixels, 3 slots: two scene pixels, two robot pixels. Slot 2 covers the scene (0.7) and
+    # slot 0 the robot (0.7); slot 1 covers nothing. Matched: scene -> 2, robot -> 0, loss -log 0.7 per
+    # entity. A fixed slot per entity (scene -> 0, robot -> 1) would score -log 0.2 and -log 0.1 instead.
     masks = torch.tensor(
         [
-            [0.5, 0.5, 0.5, 0.25],
-            [0.5, 0.5, 0.5, 0.25],
-            [0.0, 0.0, 0.0, 0.25],
-            [0.0, 0.0, 0.0, 0.25],
+            [0.2, 0.2, 0.7, 0.7],
+            [0.1, 0.1, 0.1, 0.1],
+            [0.7, 0.7, 0.2, 0.2],
         ]
-    ).view(1, 1, 4, 1, 1, 4)
-    segmentation = torch.tensor([0, 1, 0, 2]).view(1, 1, 1, 4)  # table (1) shares slot 0 with background
-    expected = (math.log(2) + math.log(4)) / 2  # 1.0397; the pixel mean would be 0.8664
-    assert mask_cross_entropy(masks, segmentation).item() == pytest.approx(expected, rel=1e-5)  # EPS inside the log
+    ).view(1, 1, 3, 1, 1, 4)
+    segmentation = torch.tensor([1, 0, 2, 2]).view(1, 1, 1, 4)  # table and background are both the scene
+    assert mask_cross_entropy(masks, segmentation).item() == pytest.approx(-math.log(0.7), rel=1e-5)
+    assert matched_slots(masks[0], segmentation[0])[:2].tolist() == [2, 0]
+    # an entity is averaged over its own pixels: three robot pixels at 0.25, one scene pixel at 0.5
+    masks = torch.tensor([[0.5, 0.25, 0.25, 0.25], [0.5, 0.75, 0.75, 0.75]]).view(1, 1, 2, 1, 1, 4)
+    segmentation = torch.tensor([0, 2, 2, 2]).view(1, 1, 1, 4)
+    expected = (math.log(2) + math.log(4 / 3)) / 2  # scene -> slot 0 (0.5), robot -> slot 1 (0.75)
+    assert mask_cross_entropy(masks, segmentation).item() == pytest.approx(expected, rel=1e-5)  # EPS in the log
     uniform = torch.full((2, 3, 4, 1, 8, 8), 0.25)
     assert mask_cross_entropy(uniform, torch.randint(0, 5, (2, 3, 8, 8))).item() == pytest.approx(math.log(4), rel=1e-5)
 
@@ -55,19 +61,23 @@ def test_the_supervised_masks_learn_the_segments_of_a_fixed_batch():
         for t in range(2):
             r, c = 8 + 20 * b + 4 * t, 10 + 16 * t
             images[b, t, :, r : r + 12, c : c + 12] = torch.tensor([0.9, 0.1, 0.1])[:, None, None]
-            segmentation[b, t, r : r + 12, c : c + 12] = 2  # robot -> slot 1
+            segmentation[b, t, r : r + 12, c : c + 12] = 2  # the robot
             images[b, t, :, 40:52, 40:52] = torch.tensor([0.1, 0.2, 0.9])[:, None, None]
-            segmentation[b, t, 40:52, 40:52] = 3  # object 0 -> slot 2
+            segmentation[b, t, 40:52, 40:52] = 3  # object 0
     model = SAVi(preset("debug").savi)
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
-    target = slot_targets(segmentation, 3)
 
     def agreement() -> float:
+        """Per entity, the share of its pixels whose most probable slot is its matched one, averaged."""
         with torch.no_grad():
-            masks = model(images).decoded.masks.squeeze(3)  # (B, T, N, H, W)
-        # per segment, the share of its pixels whose most probable slot is its own, averaged
-        owner = masks.argmax(dim=2)
-        return sum(float((owner[target == k] == k).float().mean()) for k in range(3)) / 3
+            masks = model(images).decoded.masks
+        shares = []
+        for b in range(2):
+            matched = matched_slots(masks[b], segmentation[b])
+            owner = masks[b].squeeze(2).argmax(dim=1)  # (T, H, W)
+            classes = entity_classes(segmentation[b])
+            shares += [float((owner[classes == e] == matched[e]).float().mean()) for e in range(3)]
+        return sum(shares) / len(shares)
 
     before = agreement()
     first = None
@@ -79,7 +89,7 @@ def test_the_supervised_masks_learn_the_segments_of_a_fixed_batch():
 
 
 def test_pretraining_with_mask_supervision_logs_records_and_pins_it(tiny_data, tmp_path):
-    with pytest.raises(ValueError, match="but SAVi has 3 slots"):  # the debug SAVi: 3 slots for 8 segments
+    with pytest.raises(ValueError, match="but SAVi has 3 slots"):  # the debug SAVi: 3 slots for 7 entities
         pretrain(debug_run(tiny_data, tmp_path / "debug", steps=1, mask_supervision=1.0))
     out = tmp_path / "run"
     small = {"preset": "small", "batch_size": 2, "seq_len": 2, "val_episodes": 1, "eval_every": 2, "image_every": 2}

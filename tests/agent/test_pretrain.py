@@ -164,11 +164,8 @@ def test_micro_batches_give_the_same_step(mask_weight):
         states.append((loss, norm, mask, [p.grad.clone() for p in model.parameters()]))  # the clipped gradient
     assert (states[0][2] > 0) == (mask_weight > 0)
     for loss, norm, mask, params in states[1:]:
-        assert loss == pytest.approx(states[0][0], rel=1e-6)
-        if mask_weight:
-            # S5's loss is a mean per segment over the batch: micro-batches only approximate it
-            assert mask == pytest.approx(states[0][2], rel=0.05) and norm == pytest.approx(states[0][1], rel=0.05)
-            continue
+        # S5's loss is a mean over sequences: micro-batches weighted by their share give the same step
+        assert loss == pytest.approx(states[0][0], rel=1e-6) and mask == pytest.approx(states[0][2], rel=1e-6)
         assert norm == pytest.approx(states[0][1], rel=1e-4)
         for a, b in zip(params, states[0][3], strict=True):
             assert torch.allclose(a, b, atol=1e-7, rtol=1e-4)

@@ -51,7 +51,7 @@ from sold_agent.train.pretrain_savi import RUNTIME_ONLY, evaluate, grid_image, s
 from sold_agent.train.pretrain_target import LABELS, Pretrainable, PretrainTarget, autoencoder_of
 from sold_agent.train.pretrained import load_savi, target_for
 from sold_agent.train.schedule import lr_at
-from sold_agent.world_model.savi.supervision import mask_cross_entropy, slot_targets
+from sold_agent.world_model.savi.supervision import check_slots, mask_cross_entropy
 
 # the SAVi helpers keep their old home too (results/savi_pretrain/score.py, benchmarks/savi_step.py)
 __all__ = [
@@ -208,7 +208,7 @@ def train_step(
     With ``micro_batch`` > 0 the batch is processed that many sequences at a time and the gradients are
     summed, each part's mean loss weighted by its share of the batch: the same loss and gradient as one
     pass (up to float rounding), with the memory of one micro-batch (decision A9). S5's mask loss is the
-    exception: it balances the slots within each part, which only approximates the whole batch's balance.
+    exception only in rounding: it is a mean over sequences, each part's weighted by its share.
     """
     supervised = segmentation is not None and mask_weight > 0
     optimizer.zero_grad(set_to_none=True)
@@ -284,7 +284,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     if eval_len < train_config.eval_seq_len:
         print(f"validation episodes have {val_set.episode_length} frames: scoring {eval_len}-frame sequences")
     if supervised:  # too few slots for the segments: refused before the run folder is made
-        slot_targets(val_set.segmentation, savi_config.num_slots)
+        check_slots(val_set.segmentation, savi_config.num_slots)
     out = _prepare_run_dir(run)
     model_config = _model_config(target, train_config)
 
