@@ -7,9 +7,10 @@ checkpoints/latest.pt). For each frame of each episode, the attention rollout of
 Transformer from its [out] token of the last step to every slot of every step in its window is summed over
 the window's steps and normalised to 1 over the slots. Slots are the sold-state order: gripper, objects 0..4
 (object 0 is the target), padding, the goal where the task has one. Prints one JSON object with the mean share
-per slot kind (gripper, target, distractors, padding, goal) and writes a PNG: per episode, the share of each
-kind over the episode's steps. Episode seeds: ``--seed`` on (default 123, those of `sold-agent evaluate`);
-nothing is chosen on them, the numbers describe the policy that was already trained.
+per slot kind (gripper, target, distractors, padding, goal), also written beside the PNG as .json, and writes
+the PNG: per episode, the share of each kind over the episode's steps. Episode seeds: ``--seed`` on (default
+123, those of `sold-agent evaluate`); nothing is chosen on them, the numbers describe the policy that was
+already trained.
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def main() -> None:
               "uniform_share": even}  # fmt: skip
     print(json.dumps(result))
     if args.out:
+        args.out.with_suffix(".json").write_text(json.dumps(result) + "\n")
         _picture(per_episode, successes, config["env"], args.out)
 
 
