@@ -93,6 +93,18 @@ def _flat(config: dict, prefix: str = "") -> dict[str, str]:
     return out
 
 
+# Config entries sold-agent added later, with the value that runs written before them behaved as (its
+# train.checkpoint.LEGACY_DEFAULTS and train.loop._legacy_config): a run without the entry is not a variant of
+# one that has it at this value. Filled in only where the run's config has that section at all.
+ADDED_LATER = {"loop.pretrain_frames": "0", "savi.slot_gradient": '"full"'}
+
+
+def _with_legacy_defaults(flat: dict[str, str]) -> dict[str, str]:
+    sections = {key.split(".", 1)[0] for key in flat if "." in key}
+    missing = {k: v for k, v in ADDED_LATER.items() if k not in flat and k.split(".", 1)[0] in sections}
+    return {**flat, **missing}
+
+
 def label_variants(runs: list[Run]) -> list[str]:
     """Runs of one method and preset whose recorded configs differ (outside ``NOT_VARIANT``) are variants:
     each gets the method label ``method [key=value, ...]`` naming what differs from the other variants, so
@@ -103,7 +115,7 @@ def label_variants(runs: list[Run]) -> list[str]:
             groups[(preset_of(run), run.info.method)].append(run)
     notes = []
     for (preset, method), group in sorted(groups.items()):
-        flats = {id(run): _flat(run.info.config) for run in group}
+        flats = {id(run): _with_legacy_defaults(_flat(run.info.config)) for run in group}
         signatures = {id(run): json.dumps(flats[id(run)], sort_keys=True) for run in group}
         distinct = sorted(set(signatures.values()))
         if len(distinct) < 2:

@@ -242,6 +242,22 @@ def test_runs_of_one_method_with_different_configs_are_variants_labelled_by_what
     assert "duplicate run" in err and str(b) in err and str(d) in err
 
 
+def test_a_config_entry_added_later_at_its_old_behaviour_is_no_variant(tmp_path) -> None:
+    """Runs from before ``loop.pretrain_frames`` / ``savi.slot_gradient`` behaved as 0 / "full"."""
+    old = {"loop": {"seed_steps": 5}, "savi": {"num_slots": 7}}
+    new = {"loop": {"seed_steps": 5, "pretrain_frames": 0}, "savi": {"num_slots": 7, "slot_gradient": "full"}}
+    other = {"loop": {"seed_steps": 5, "pretrain_frames": 0}, "savi": {"num_slots": 7, "slot_gradient": "last"}}
+    a = make_run(tmp_path / "old", "sold-state", SPECIFIC[0], 0, 10, config=old)
+    b = make_run(tmp_path / "new", "sold-state", SPECIFIC[1], 0, 90, config=new)
+    out = tmp_path / "out"
+    assert main([str(a), str(b), "--out", str(out), "--no-plots", "--reps", str(REPS)]) == 0
+    assert json.loads((out / "summary.json").read_text())["presets"]["small"]["methods"] == ["sold-state"]
+    c = make_run(tmp_path / "other", "sold-state", SPECIFIC[2], 0, 50, config=other)
+    assert main([str(a), str(c), "--out", str(out), "--no-plots", "--reps", str(REPS)]) == 0
+    methods = json.loads((out / "summary.json").read_text())["presets"]["small"]["methods"]
+    assert methods == ['sold-state [savi.slot_gradient="full"]', 'sold-state [savi.slot_gradient="last"]']
+
+
 def test_the_committed_results_aggregate(tmp_path: Path) -> None:
     """``python -m results.aggregate results`` over the whole committed tree (it refused a duplicate before)."""
     assert main([str(ROOT / "results"), "--out", str(tmp_path / "out"), "--no-plots", "--reps", str(REPS),
