@@ -107,7 +107,9 @@ def mask_supervision_of(path: Path) -> float:
     version (the run's folder, record and config each ask)."""
     path = Path(path)
     manifest = path.with_name(path.name + ".parts.json")
-    stamp = (path if path.is_file() else manifest).stat().st_mtime_ns if (path.is_file() or manifest.is_file()) else 0
+    if not (path.is_file() or manifest.is_file()):
+        return 0.0  # loading the missing --savi later reports it, with what to do instead
+    stamp = (path if path.is_file() else manifest).stat().st_mtime_ns
     return _mask_supervision(str(path.resolve()), stamp)
 
 
