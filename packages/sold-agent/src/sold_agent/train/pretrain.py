@@ -284,7 +284,8 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     if eval_len < train_config.eval_seq_len:
         print(f"validation episodes have {val_set.episode_length} frames: scoring {eval_len}-frame sequences")
     if supervised:  # too few slots for the segments: refused before the run folder is made
-        check_slots(val_set.segmentation, savi_config.num_slots)
+        for shard in val_set.shard_segmentation or []:  # shard by shard: memory-mapped, never all in RAM
+            check_slots(torch.as_tensor(np.array(shard)), savi_config.num_slots)
     out = _prepare_run_dir(run)
     model_config = _model_config(target, train_config)
 
