@@ -32,6 +32,17 @@ def debug_run(data, out, **changes) -> PretrainRun:
     return PretrainRun(data=data, out=out, **{**settings, **changes})
 
 
+def assert_same_state(a: dict, b: dict) -> None:
+    """Two pre-training checkpoint states at the same step with equal weights, Adam state and data RNG."""
+    assert a["step"] == b["step"]
+    for name, tensor in a["model"].items():
+        assert torch.equal(tensor, b["model"][name]), name
+    for key, value in a["optimizer"]["state"].items():
+        for field, tensor in value.items():
+            assert torch.equal(torch.as_tensor(tensor), torch.as_tensor(b["optimizer"]["state"][key][field]))
+    assert torch.equal(a["rng"]["generator"], b["rng"]["generator"])
+
+
 def test_overfitting_a_fixed_batch_drops_the_loss_by_80_percent_within_300_steps(tiny_data):
     torch.manual_seed(0)
     chosen = preset("debug")
@@ -91,13 +102,8 @@ def test_resume_after_an_interruption_is_bit_identical(tiny_data, tmp_path, monk
     pretrain(debug_run(tiny_data, interrupted, resume=True))
     a = load_checkpoint(straight / "checkpoints" / "latest.pt")
     b = load_checkpoint(interrupted / "checkpoints" / "latest.pt")
-    assert a["step"] == b["step"] == 6
-    for name, tensor in a["model"].items():
-        assert torch.equal(tensor, b["model"][name]), name
-    for key, value in a["optimizer"]["state"].items():
-        for field, tensor in value.items():
-            assert torch.equal(torch.as_tensor(tensor), torch.as_tensor(b["optimizer"]["state"][key][field]))
-    assert torch.equal(a["rng"]["generator"], b["rng"]["generator"])
+    assert a["step"] == 6
+    assert_same_state(a, b)
     # what the interrupted segment logged after its checkpoint is logged once, by the resumed one
     assert [r["step"] for r in read_metrics(interrupted)] == [r["step"] for r in read_metrics(straight)]
 

@@ -7,22 +7,11 @@ import json
 import shutil
 
 import pytest
-import torch
-from test_pretrain import debug_run
+from test_pretrain import assert_same_state, debug_run
 
 from sold_agent.cli import main
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, parts_manifest, split_checkpoint
 from sold_agent.train.pretrain import pretrain
-
-
-def _same_state(a: dict, b: dict) -> None:
-    assert a["step"] == b["step"]
-    for name, tensor in a["model"].items():
-        assert torch.equal(tensor, b["model"][name]), name
-    for key, value in a["optimizer"]["state"].items():
-        for field, tensor in value.items():
-            assert torch.equal(torch.as_tensor(tensor), torch.as_tensor(b["optimizer"]["state"][key][field]))
-    assert torch.equal(a["rng"]["generator"], b["rng"]["generator"])
 
 
 def test_a_run_resumed_from_parts_alone_equals_the_straight_run(tiny_data, tmp_path):
@@ -41,9 +30,9 @@ def test_a_run_resumed_from_parts_alone_equals_the_straight_run(tiny_data, tmp_p
     committed = tmp_path / "committed"
     shutil.copytree(first, committed, ignore=shutil.ignore_patterns("*.pt"))
     assert not (committed / "checkpoints" / "latest.pt").exists()
-    _same_state(load_checkpoint(committed / "checkpoints" / "latest.pt"), load_checkpoint(latest))
+    assert_same_state(load_checkpoint(committed / "checkpoints" / "latest.pt"), load_checkpoint(latest))
     pretrain(debug_run(tiny_data, committed, steps=4, resume=True))
-    _same_state(
+    assert_same_state(
         load_checkpoint(committed / "checkpoints" / "latest.pt"),
         load_checkpoint(straight / "checkpoints" / "latest.pt"),
     )
