@@ -293,6 +293,43 @@ def test_state_slots_by_hand_with_padding_velocity_and_goal():
         builder({**entities, "objects": np.zeros((4, 3)), "rgb": np.zeros((4, 3))}, None)
 
 
+def test_a_block_off_the_table_stops_at_the_box_and_the_gripper_is_not_clamped():
+    """R11: a block that falls (no floor) bottoms out 5 cm below the table top, with no velocity once there."""
+    builder = StateSlots(max_objects=2, has_goal=True)
+    entities = {
+        "grip": np.array([1.3, 0.75, 0.0]),  # the gripper is never clamped: (0.0 − 0.55) / 0.1 = −5.5
+        "opening": 0.0,
+        "objects": np.array([[1.3, 0.75, 0.445], [1.3, 0.95, 0.37]]),
+        "rgb": np.zeros((2, 3)),
+        "goal": np.array([1.3, 0.75, 0.445]),
+    }
+    slots, positions = builder(entities, None)
+    np.testing.assert_allclose(slots[:3, 6], [-5.5, -1.05, -1.8], atol=1e-5)  # both blocks inside the box
+    fallen = {**entities, "objects": np.array([[1.3, 0.75, -0.2], [3.0, 0.95, -55.0]])}
+    later, positions = builder(fallen, positions)
+    np.testing.assert_allclose(later[1:3, 4:7], [[0.0, 0.0, -2.0], [6.0, 2.0, -2.0]], atol=1e-5)
+    np.testing.assert_allclose(later[1:3, 9], [-0.95 * 0.1 / 0.03, -0.2 * 0.1 / 0.03], atol=1e-5)
+    still, _ = builder({**fallen, "objects": fallen["objects"] - np.array([0.0, 0.0, 10.0])}, positions)
+    assert not still[1:3, 7:10].any() and still[0, 6] == pytest.approx(-5.5)
+
+
+def test_the_clamp_never_touches_reach_spheres():
+    """R11 cannot change a Reach run: every sphere of 200 resets per Reach task lies inside the box (they are
+    sites, which never move), so its slots are the unclamped ones."""
+    from sold_agent import envs
+    from sold_agent.world_model.state_slots import OBJECT_HIGH, OBJECT_LOW, POSITION_SCALE, WORKSPACE_CENTRE
+
+    for name in ("ReachSpecific", "ReachSpecificRelative", "ReachDistinct", "ReachDistinctGroups"):
+        env = envs.make_env(f"SOLD/{name}-v0")
+        try:
+            for seed in range(200):
+                _, info = env.reset(seed=seed)
+                units = (envs.scene_entities(info)["objects"] - WORKSPACE_CENTRE) / POSITION_SCALE
+                assert (units > OBJECT_LOW + 0.5).all() and (units < OBJECT_HIGH - 0.5).all(), (name, seed)
+        finally:
+            env.close()
+
+
 def test_state_slots_from_real_envs_and_wrappers_are_refused():
     from sold_agent import envs
 

@@ -325,6 +325,26 @@ def test_state_slot_run_writes_sold_state_results(tmp_path):
         train(run(tmp_path / "x", debug_savi_path(tmp_path), autoencoder="state"))
 
 
+def test_a_run_from_before_the_slot_gradient_setting_resumes(tmp_path):
+    """Checkpoints written before S4 carry no savi.slot_gradient; they passed the full gradient, the only
+    behaviour then, so they resume; another recorded value is still refused."""
+    from sold_agent.train.loop import OnlineLoop
+
+    out = tmp_path / "old"
+    train(run(out, None, autoencoder="state", steps=25))
+    path = out / "checkpoints" / "latest.pt"
+    state = {k: v for k, v in load_checkpoint(path).items() if k != "format"}
+    state["config"]["savi"].pop("slot_gradient")
+    save_checkpoint(path, state)
+    loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
+    loop.close()
+    assert loop.step == 25 and loop.config["savi"]["slot_gradient"] == "full"
+    state["config"]["savi"]["slot_gradient"] = "last"
+    save_checkpoint(path, state)
+    with pytest.raises(CheckpointError, match=r"different configuration \(\['savi'\]\)"):
+        OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
+
+
 def debug_savi_path(tmp_path):
     path = tmp_path / "not-used.pt"
     path.write_bytes(b"")

@@ -176,9 +176,12 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
 def _legacy_config(saved: dict[str, Any]) -> dict[str, Any]:
     """A checkpoint config as this version writes it: w/o-OCE runs from before the pre-trained CNN were
     all trained from scratch; runs from before ``loop.pretrain_frames`` counted pre-training episodes only
-    (and recorded no ``pretrain_data``, which is then not compared)."""
+    (and recorded no ``pretrain_data``, which is then not compared); runs from before S4 passed the full
+    gradient through slot attention, its only behaviour then."""
     if isinstance(saved.get("loop"), dict) and "pretrain_frames" not in saved["loop"]:
         saved = {**saved, "loop": {**saved["loop"], "pretrain_frames": 0}}  # episodes were the only count
+    if isinstance(saved.get("savi"), dict) and "slot_gradient" not in saved["savi"]:
+        saved = {**saved, "savi": {**saved["savi"], "slot_gradient": "full"}}
     if saved.get("learn", {}).get("autoencoder") == "cnn" and "autoencoder_init" not in saved:
         return {**saved, "autoencoder_init": "scratch", "cnn_checkpoint": None}
     return saved

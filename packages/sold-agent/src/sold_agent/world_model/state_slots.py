@@ -3,7 +3,8 @@
 Slot features (``FEATURES`` = 14), in this order::
 
     type one-hot (4): gripper, object, goal, padding
-    position (3):     (p − WORKSPACE_CENTRE) / POSITION_SCALE, metres → about ±2.5 over the table
+    position (3):     (p − WORKSPACE_CENTRE) / POSITION_SCALE, metres → about ±2.5 over the table; an object's
+                      position is clamped to OBJECT_LOW..OBJECT_HIGH (R11: a block off the table stops there)
     velocity (3):     displacement since the previous frame / VELOCITY_SCALE (0 on the first frame)
     colour (3):       RGB in [0, 1] (objects; 0 for the gripper and the goal)
     opening (1):      finger opening / OPENING_SCALE (gripper only)
@@ -24,6 +25,13 @@ WORKSPACE_CENTRE = np.array([1.3, 0.75, 0.55])  # table centre (sold_envs.core.s
 POSITION_SCALE = 0.1  # metres per unit
 VELOCITY_SCALE = 0.03  # metres per agent step of a full action command (envs.md §4.1)
 OPENING_SCALE = 0.05  # metres
+# R11: the scene has no floor (envs.md §3.2), so a block pushed off the table falls for the rest of the episode,
+# to about 60 m below it (-600 units; 22 of 100 random Push-Specific episodes drop one). An object's position
+# is clamped to this box (units, around WORKSPACE_CENTRE): z bottoms out 5 cm below the table top (0.40 m), as
+# a block leaving the camera's view would vanish from the pixels; x and y keep 0.6 m either side. Reach's
+# spheres are sites sampled inside the box that never move, so Reach's slots are unchanged.
+OBJECT_LOW = np.array([-6.0, -6.0, -2.0])
+OBJECT_HIGH = np.array([6.0, 6.0, 6.0])
 
 
 def num_state_slots(max_objects: int, has_goal: bool) -> int:
@@ -53,7 +61,8 @@ class StateSlots:
         slots[0, 13] = float(entities["opening"]) / OPENING_SCALE
         slots[1 : 1 + n, TYPE_OBJECT] = 1.0
         slots[1 + n : 1 + self.max_objects, TYPE_PAD] = 1.0
-        positions[1 : 1 + n] = objects
+        low, high = WORKSPACE_CENTRE + POSITION_SCALE * OBJECT_LOW, WORKSPACE_CENTRE + POSITION_SCALE * OBJECT_HIGH
+        positions[1 : 1 + n] = np.clip(objects, low, high)  # R11; velocities follow the clamped positions
         slots[1 : 1 + n, 10:13] = entities["rgb"]
         if self.has_goal:
             slots[-1, TYPE_GOAL] = 1.0
