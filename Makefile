@@ -34,11 +34,16 @@ install-results: .venv-results/.installed  # the results scripts (rliable, matpl
 	.venv-results/bin/pip install -q -c constraints.txt -e packages/sold-envs -r results/requirements.txt
 	touch $@
 
+# The runs behind the tables: one per method, task and seed (results/README.md says which committed runs are
+# superseded: the Push run from before R11, the Reach-Specific-Relative run at 15,000 steps it continued)
+TABLE_RUNS = results/bounds results/sold_cpu_recipe/sold results/sold_cpu_recipe/sold-state/SOLD-ReachSpecific-v0 \
+	results/dreamerv3_cpu results/sold_state_reach_family/sold-state/SOLD-ReachDistinct-v0 \
+	results/sold_state_reach_family/sold-state/SOLD-ReachDistinctGroups-v0 results/sold_state_relative_30k \
+	results/sold_state_push
+
 aggregate: install-results  # Table 1 and the curves from the committed runs, into results/tables/
-	.venv-results/bin/python -m results.aggregate results/bounds results/sold_cpu_recipe results/dreamerv3_cpu \
-		results/sold_state_reach_family --mixed-budgets --out results/tables  # CPU runs: equal wall time, not steps
-	.venv-results/bin/python -m results.cpu_table results/bounds results/sold_cpu_recipe \
-		results/sold_state_reach_family --out results/tables/cpu_five_tasks  # issue 19: the five CPU tasks
+	.venv-results/bin/python -m results.aggregate $(TABLE_RUNS) --mixed-budgets --out results/tables  # CPU runs: equal wall time, not steps
+	.venv-results/bin/python -m results.cpu_table $(TABLE_RUNS) --out results/tables/cpu_five_tasks  # issue 19: the five CPU tasks
 
 $(TOOLS)/.installed:
 	$(PY) -m venv $(TOOLS)

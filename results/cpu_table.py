@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import json
 import sys
 from dataclasses import dataclass
@@ -73,13 +74,29 @@ def score_of(run: Run) -> Score:
     return Score(run, value, episodes, False)
 
 
+PAUSE_S = 600.0  # no episode of these runs, with its updates and an evaluation, takes 10 minutes
+
+
+def _duration(seconds: float) -> str:
+    minutes = round(seconds / 60)
+    return f"{minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f"{minutes} min"
+
+
 def wall_time(run: Run) -> str:
-    """Training wall time from run.json's start and end, as '1 h 35 min'; '–' for the bounds or when unknown."""
+    """Training wall time, as '1 h 35 min'; '–' for the bounds or when unknown.
+
+    From run.json's start to its end. A gap of more than ``PAUSE_S`` between two episodes' end times is a
+    pause between the segments of a resumed run, and is left out (the cell says how many); the time before
+    the first episode (a pre-training, say) and after the last always counts."""
     start, end = getattr(run.info, "start_time", None), getattr(run.info, "end_time", None)
     if not start or not end or run.info.budget_env_steps == 0:
         return "–"
-    minutes = round((datetime.fromisoformat(end) - datetime.fromisoformat(start)).total_seconds() / 60)
-    return f"{minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f"{minutes} min"
+    begin, finish = datetime.fromisoformat(start).timestamp(), datetime.fromisoformat(end).timestamp()
+    ends = sorted(e.wall_time for e in run.episodes if begin <= e.wall_time <= finish)
+    between = [b - a for a, b in itertools.pairwise(ends)]
+    pauses = sum(gap > PAUSE_S for gap in between)
+    shown = _duration(finish - begin - sum(gap for gap in between if gap > PAUSE_S))
+    return shown + (f" ({pauses} pause{'s' if pauses > 1 else ''} left out)" if pauses else "")
 
 
 def agent_steps(run: Run) -> int:

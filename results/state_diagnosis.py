@@ -37,13 +37,16 @@ from sold_agent import envs
 from sold_agent.agent import EpisodeState
 from sold_agent.behavior.imagination import frozen, imagine
 from sold_agent.train.evaluate import load_agent
-from sold_agent.world_model.state_slots import POSITION_SCALE
+from sold_agent.world_model.state_slots import POSITION_SCALE, WORKSPACE_CENTRE
+from sold_envs.core.scene import TABLE_TOP_Z
 
 POSITION = slice(4, 7)  # the position features of a state slot
 CM = 100.0 * POSITION_SCALE  # cm per position unit
 KINDS = ("oracle", "random", "policy")
 CONTACT_CM = 1.0  # a window in which the target moves more than this is a contact window
 NEAR_CM = 5.0
+# a block's centre below the table top has left the table (a block at rest is 4.5 cm above it)
+OFF_TABLE_CM = 100.0 * (TABLE_TOP_Z - WORKSPACE_CENTRE[2])
 
 
 def play(agent, env, kind: str, seed: int) -> dict[str, np.ndarray]:
@@ -100,7 +103,7 @@ def dynamics_errors(agent, episodes: list[dict], context: int, horizon: int, goa
     target_share, off_table = [], 0
     for episode in episodes:
         pos = positions(episode["slots"])
-        off_table += int((pos[:, 1, 2] < -0.5 * CM).any())  # 5 cm below the reach height: off the table
+        off_table += int((pos[:, 1, 2] < OFF_TABLE_CM).any())
         for s in windows(episode, context + horizon):
             window = torch.as_tensor(episode["slots"][None, s : s + context + horizon], device=agent.device)
             acts = torch.as_tensor(episode["actions"][None, s + 1 : s + context + horizon], device=agent.device)

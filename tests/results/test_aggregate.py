@@ -23,6 +23,7 @@ for _module in ("rliable", "matplotlib"):
 from PIL import Image  # noqa: E402
 
 from results.aggregate import main  # noqa: E402
+from results.collect import AggregationError, find_run_dirs, load_runs  # noqa: E402
 from results.curves import FIGSIZE, step_on_grid  # noqa: E402
 from results.paper_numbers import TABLE1_TASKS  # noqa: E402
 from sold_envs.protocol import EvalProtocol, EvalRecord, RunInfo, RunWriter, config_sha256, run_dir_for  # noqa: E402
@@ -258,10 +259,23 @@ def test_a_config_entry_added_later_at_its_old_behaviour_is_no_variant(tmp_path)
     assert methods == ['sold-state [savi.slot_gradient="full"]', 'sold-state [savi.slot_gradient="last"]']
 
 
+# committed runs that a later run of the same seed continued or replaced (results/README.md): the tables
+# take the later one, and one seed of a method may appear only once in them
+SUPERSEDED = (
+    "results/sold_state_reach_family/sold-state/SOLD-ReachSpecificRelative-v0/seed0",  # continued to 30,000 steps
+    "results/sold_cpu_recipe/sold-state/SOLD-PushSpecific-v0/seed0",  # before R11
+)
+
+
 def test_the_committed_results_aggregate(tmp_path: Path) -> None:
-    """``python -m results.aggregate results`` over the whole committed tree (it refused a duplicate before)."""
-    assert main([str(ROOT / "results"), "--out", str(tmp_path / "out"), "--no-plots", "--reps", str(REPS),
+    """``python -m results.aggregate`` over every committed run but the superseded ones (it refused a
+    duplicate before); with them, the duplicates are refused."""
+    runs = [d for d in find_run_dirs([ROOT / "results"]) if str(d.relative_to(ROOT)) not in SUPERSEDED]
+    assert len(runs) == len(find_run_dirs([ROOT / "results"])) - len(SUPERSEDED)
+    assert main([*map(str, runs), "--out", str(tmp_path / "out"), "--no-plots", "--reps", str(REPS),
                  "--mixed-budgets"]) == 0  # fmt: skip
+    with pytest.raises(AggregationError, match="duplicate run"):
+        load_runs([ROOT / "results"])
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     methods = summary["presets"]["small"]["methods"]
     assert sum(m.startswith("sold [") for m in methods) == 2, methods

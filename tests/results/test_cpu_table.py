@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 from test_aggregate import ROOT, make_run
@@ -54,11 +55,43 @@ def test_no_run_on_the_five_tasks_is_an_error(tmp_path, capsys):
     assert "none of the runs is on the tasks" in capsys.readouterr().err
 
 
+def table_runs() -> list[str]:
+    """The Makefile's TABLE_RUNS: the committed runs behind make aggregate."""
+    text = (ROOT / "Makefile").read_text().replace("\\\n", " ")
+    line = next(x for x in text.splitlines() if x.startswith("TABLE_RUNS ="))
+    return line.split("=", 1)[1].split()
+
+
 def test_the_committed_runs_render_every_task_with_both_bounds(tmp_path):
-    folders = ["bounds", "sold_cpu_recipe", "sold_state_reach_family"]
-    assert main([str(ROOT / "results" / f) for f in folders] + ["--out", str(tmp_path / "t")]) == 0
+    folders = table_runs()
+    assert all((ROOT / f).is_dir() for f in folders), folders
+    assert main([str(ROOT / f) for f in folders] + ["--out", str(tmp_path / "t")]) == 0
     table = list(csv.DictReader(open(tmp_path / "t.csv")))
     for env_id in FIVE_TASKS:
         methods = {r["method"] for r in table if r["env_id"] == env_id}
         assert {"random", "scripted-oracle", "sold-state"} <= methods, (env_id, methods)
     assert all(r["from_evaluate"] == "True" and r["episodes"] == "100" for r in table)
+
+
+def test_the_wall_time_of_a_resumed_run_leaves_out_the_pause_between_its_segments():
+    from types import SimpleNamespace
+
+    from results.cpu_table import wall_time
+
+    start = datetime(2026, 12, 17, 5, 0, tzinfo=timezone.utc)
+
+    def fake(ends_min: list[float], end_min: float) -> SimpleNamespace:
+        info = SimpleNamespace(
+            start_time=start.isoformat(),
+            end_time=(start + timedelta(minutes=end_min)).isoformat(),
+            budget_env_steps=100,
+        )
+        episodes = [SimpleNamespace(wall_time=(start + timedelta(minutes=m)).timestamp()) for m in ends_min]
+        return SimpleNamespace(info=info, episodes=episodes)
+
+    # 30 min before the first episode (counted), episodes every minute to 60, a 5 h pause, then on to 130 min
+    segments = [30.0 + i for i in range(31)] + [360.0 + i for i in range(71)]
+    assert wall_time(fake(segments, 431.0)) == "2 h 11 min (1 pause left out)"  # 431 − (360 − 60)
+    assert wall_time(fake([1.0 + i for i in range(99)], 100.0)) == "1 h 40 min"
+    two = [1.0, 2.0, 100.0, 101.0, 200.0, 201.0]
+    assert wall_time(fake(two, 202.0)) == "5 min (2 pauses left out)"  # 202 − 98 − 99

@@ -26,7 +26,7 @@ POSITION_SCALE = 0.1  # metres per unit
 VELOCITY_SCALE = 0.03  # metres per agent step of a full action command (envs.md §4.1)
 OPENING_SCALE = 0.05  # metres
 # R11: the scene has no floor (envs.md §3.2), so a block pushed off the table falls for the rest of the episode,
-# to about 60 m below it (-600 units; 22 of 100 random Push-Specific episodes drop one). An object's position
+# to 54-65 m below it (about -600 units; 21 of 100 random Push-Specific episodes drop one). An object's position
 # is clamped to this box (units, around WORKSPACE_CENTRE): z bottoms out 5 cm below the table top (0.40 m), as
 # a block leaving the camera's view would vanish from the pixels; x and y keep 0.6 m either side. Reach's
 # spheres are sites sampled inside the box that never move, so Reach's slots are unchanged.
