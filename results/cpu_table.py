@@ -86,14 +86,15 @@ def wall_time(run: Run) -> str:
     """Training wall time, as '1 h 35 min'; '–' for the bounds or when unknown.
 
     From run.json's start to its end. A gap of more than ``PAUSE_S`` between two episodes' end times is a
-    pause between the segments of a resumed run, and is left out (the cell says how many); the time before
-    the first episode (a pre-training, say) and after the last always counts."""
+    pause between the segments of a resumed run, and is left out (the cell says how many), with the tail of
+    the segment before it; so is such a gap after the last episode (a run stopped, then closed later at its
+    last checkpoint's budget). The time before the first episode (a pre-training, say) always counts."""
     start, end = getattr(run.info, "start_time", None), getattr(run.info, "end_time", None)
     if not start or not end or run.info.budget_env_steps == 0:
         return "–"
     begin, finish = datetime.fromisoformat(start).timestamp(), datetime.fromisoformat(end).timestamp()
     ends = sorted(e.wall_time for e in run.episodes if begin <= e.wall_time <= finish)
-    between = [b - a for a, b in itertools.pairwise(ends)]
+    between = [b - a for a, b in itertools.pairwise([*ends, finish])]
     pauses = sum(gap > PAUSE_S for gap in between)
     shown = _duration(finish - begin - sum(gap for gap in between if gap > PAUSE_S))
     return shown + (f" ({pauses} pause{'s' if pauses > 1 else ''} left out)" if pauses else "")

@@ -328,7 +328,7 @@ def test_state_slot_run_writes_sold_state_results(tmp_path):
 def test_a_run_from_before_the_slot_gradient_setting_resumes(tmp_path):
     """Checkpoints written before S4 carry no savi.slot_gradient; they passed the full gradient, the only
     behaviour then, so they resume; another recorded value is still refused."""
-    from sold_agent.train.loop import OnlineLoop
+    from sold_agent.train.loop import OnlineLoop, _legacy_config
 
     out = tmp_path / "old"
     train(run(out, None, autoencoder="state", steps=25))
@@ -338,7 +338,9 @@ def test_a_run_from_before_the_slot_gradient_setting_resumes(tmp_path):
     save_checkpoint(path, state)
     loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
     loop.close()
-    assert loop.step == 25 and loop.config["savi"]["slot_gradient"] == "full"
+    assert loop.step == 25
+    assert _legacy_config({"savi": {"num_slots": 7}})["savi"] == {"num_slots": 7, "slot_gradient": "full"}
+    assert _legacy_config({"savi": {"slot_gradient": "last"}})["savi"]["slot_gradient"] == "last"
     state["config"]["savi"]["slot_gradient"] = "last"
     save_checkpoint(path, state)
     with pytest.raises(CheckpointError, match=r"different configuration \(\['savi'\]\)"):

@@ -93,5 +93,8 @@ def test_the_wall_time_of_a_resumed_run_leaves_out_the_pause_between_its_segment
     segments = [30.0 + i for i in range(31)] + [360.0 + i for i in range(71)]
     assert wall_time(fake(segments, 431.0)) == "2 h 11 min (1 pause left out)"  # 431 − (360 − 60)
     assert wall_time(fake([1.0 + i for i in range(99)], 100.0)) == "1 h 40 min"
+    # stopped after 60 min, closed at its last checkpoint's budget 30 min later: the close is not training
+    assert wall_time(fake([1.0 + i for i in range(60)], 90.0)) == "1 h 00 min (1 pause left out)"
+    assert wall_time(fake([1.0 + i for i in range(60)], 62.0)) == "1 h 02 min"  # a final evaluation: counted
     two = [1.0, 2.0, 100.0, 101.0, 200.0, 201.0]
     assert wall_time(fake(two, 202.0)) == "5 min (2 pauses left out)"  # 202 − 98 − 99
