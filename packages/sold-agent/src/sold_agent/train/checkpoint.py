@@ -157,7 +157,12 @@ def _load_file(path: Path, advice: str, map_location: str | torch.device = "cpu"
 
 
 # fields added after checkpoints were first written: a checkpoint without one was made with this value
-LEGACY_DEFAULTS = {"savi.slot_gradient": "full", "pretrain.schedule": "cosine", "pretrain.mask_supervision": 0.0}
+LEGACY_DEFAULTS = {
+    "savi.slot_gradient": "full",
+    "pretrain.schedule": "cosine",
+    "pretrain.mask_supervision": 0.0,
+    "loop.pretrain_frames": 0,  # train runs: pre-training data was counted in episodes only
+}
 
 
 def check_compatible(state: dict[str, Any], kind: str, preset: str, config: dict[str, Any], path: Path) -> None:

@@ -39,7 +39,14 @@ from sold_agent.train.autoencoder_init import (
     pretrain_episodes,
     pretrained_checkpoint,
 )
-from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, restore_rng, rng_state, save_checkpoint
+from sold_agent.train.checkpoint import (
+    LEGACY_DEFAULTS,
+    CheckpointError,
+    load_checkpoint,
+    restore_rng,
+    rng_state,
+    save_checkpoint,
+)
 from sold_agent.train.pretrain import hardware
 from sold_agent.train.pretrain_target import data_env_steps, mask_supervision_of
 from sold_agent.train.run import TrainRun, run_dir, run_info, run_path
@@ -176,12 +183,12 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
 def _legacy_config(saved: dict[str, Any]) -> dict[str, Any]:
     """A checkpoint config as this version writes it: w/o-OCE runs from before the pre-trained CNN were
     all trained from scratch; runs from before ``loop.pretrain_frames`` counted pre-training episodes only
-    (and recorded no ``pretrain_data``, which is then not compared); runs from before S4 passed the full
-    gradient through slot attention, its only behaviour then."""
-    if isinstance(saved.get("loop"), dict) and "pretrain_frames" not in saved["loop"]:
-        saved = {**saved, "loop": {**saved["loop"], "pretrain_frames": 0}}  # episodes were the only count
-    if isinstance(saved.get("savi"), dict) and "slot_gradient" not in saved["savi"]:
-        saved = {**saved, "savi": {**saved["savi"], "slot_gradient": "full"}}
+    (and recorded no ``pretrain_data``, which is then not compared); every other entry added later takes
+    its value of before (``LEGACY_DEFAULTS``, shared with the pre-training's check)."""
+    for dotted, value in LEGACY_DEFAULTS.items():
+        section, key = dotted.split(".", 1)
+        if isinstance(saved.get(section), dict) and key not in saved[section]:
+            saved = {**saved, section: {**saved[section], key: value}}
     if saved.get("learn", {}).get("autoencoder") == "cnn" and "autoencoder_init" not in saved:
         return {**saved, "autoencoder_init": "scratch", "cnn_checkpoint": None}
     return saved

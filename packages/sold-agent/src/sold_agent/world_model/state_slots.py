@@ -45,6 +45,9 @@ class StateSlots:
     def __init__(self, max_objects: int, has_goal: bool) -> None:
         self.max_objects, self.has_goal = max_objects, has_goal
         self.num_slots = num_state_slots(max_objects, has_goal)
+        # R11's box in metres, read when the builder is made
+        self.low = WORKSPACE_CENTRE + POSITION_SCALE * OBJECT_LOW
+        self.high = WORKSPACE_CENTRE + POSITION_SCALE * OBJECT_HIGH
 
     def __call__(self, entities: dict[str, np.ndarray], previous: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """entities: 'grip' (3,), 'objects' (n, 3), 'rgb' (n, 3), 'goal' (3,), 'opening' () for n ≤ max_objects
@@ -61,8 +64,7 @@ class StateSlots:
         slots[0, 13] = float(entities["opening"]) / OPENING_SCALE
         slots[1 : 1 + n, TYPE_OBJECT] = 1.0
         slots[1 + n : 1 + self.max_objects, TYPE_PAD] = 1.0
-        low, high = WORKSPACE_CENTRE + POSITION_SCALE * OBJECT_LOW, WORKSPACE_CENTRE + POSITION_SCALE * OBJECT_HIGH
-        positions[1 : 1 + n] = np.clip(objects, low, high)  # R11; velocities follow the clamped positions
+        positions[1 : 1 + n] = np.clip(objects, self.low, self.high)  # R11; velocities follow the clamped positions
         slots[1 : 1 + n, 10:13] = entities["rgb"]
         if self.has_goal:
             slots[-1, TYPE_GOAL] = 1.0
