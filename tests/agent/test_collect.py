@@ -137,3 +137,31 @@ def test_images_become_chw_floats_in_one_place():
     images = to_float_images(frames)
     assert images.shape == (1, 3, 1, 1) and images.dtype == torch.float32
     assert images.flatten().tolist() == pytest.approx([0.0, 128 / 255, 1.0])
+
+
+def test_scripted_action_draws_as_s3_describes():
+    """'mixed': one uniform per step, the oracle's action plus N(0, 0.3) noise below 0.5, else None (a uniform
+    action from the caller); 'scripted': the oracle's, no draw; 'random': None, no draw. The draws by hand."""
+    import numpy as np
+
+    from sold_agent.data.collect import scripted_action
+
+    low, high = -np.ones(4), np.ones(4)
+
+    def oracle(info):
+        return np.array([0.2, -0.4, 2.0, 0.0])  # 2.0: clipped to the box
+
+    rng, hand = np.random.default_rng(11), np.random.default_rng(11)
+    for _ in range(20):
+        got = scripted_action("mixed", oracle, {}, rng, low, high)
+        if hand.random() < 0.5:
+            want = np.clip(oracle({}) + hand.normal(0.0, 0.3, 4), low, high).astype(np.float32)
+            assert got is not None and got.dtype == np.float32
+            np.testing.assert_array_equal(got, want)
+        else:
+            assert got is None
+    state = rng.bit_generator.state
+    scripted = scripted_action("scripted", oracle, {}, rng, low, high)
+    np.testing.assert_array_equal(scripted, np.float32([0.2, -0.4, 1.0, 0.0]))
+    assert scripted_action("random", oracle, {}, rng, low, high) is None
+    assert rng.bit_generator.state == state

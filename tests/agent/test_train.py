@@ -512,3 +512,57 @@ def test_the_replay_holds_every_episode_up_to_the_first_boundary_after_the_budge
     assert replay_capacity(10**6, 110, 25) == 5 * 26  # the run ends at step 125: 5 episodes of 26 steps
     assert replay_capacity(10**6, 200, 25) == 8 * 26
     assert replay_capacity(100, 200, 25) == 100  # the preset's capacity caps it
+
+
+def test_r12_seed_episodes_play_random_scripted_and_mixed_in_turn(tmp_path):
+    """R12 (--seed-policy thirds): seed episode k is random, scripted or mixed as k mod 3. The scripted one
+    is the oracle's episode (it succeeds, as the oracle does on every Reach reset), the random one is not;
+    after the seed steps the actor plays. The default keeps the seeded uniform stream of before R12."""
+    import numpy as np
+
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "r12"
+    train(run(out, None, autoencoder="state", steps=100, seed_policy="thirds", seed_steps=75))
+    config = read_run(out).info.config["loop"]
+    assert config["seed_policy"] == "thirds" and config["seed_steps"] == 75
+    episodes = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    random_, scripted, mixed = episodes[:3]
+    assert scripted["success_final"] and scripted["return"] > 30.0  # the oracle: ~47.6 on Reach
+    assert not random_["success_final"] and random_["return"] < scripted["return"] / 3
+    assert mixed["return"] > random_["return"]
+    # the same flags give the same seed episodes
+    again = tmp_path / "r12-again"
+    train(run(again, None, autoencoder="state", steps=100, seed_policy="thirds", seed_steps=75))
+    assert records(again, "episodes.jsonl") == records(out, "episodes.jsonl")
+
+    # default: random seed steps, drawn from the run's seeded generator exactly as before R12
+    plain = tmp_path / "plain"
+    train(run(plain, None, autoencoder="state", steps=25))
+    assert read_run(plain).info.config["loop"]["seed_policy"] == "random"
+    actions = torch.load(plain / "checkpoints" / "latest.pt", weights_only=True)["replay"]["arrays"]["action"]
+    rng = np.random.default_rng(0)
+    expected = np.stack([rng.uniform(-1.0, 1.0, 4).astype(np.float32) for _ in range(25)])
+    np.testing.assert_array_equal(np.asarray(actions[1:26]), expected)  # row 0: the first frame's zero action
+
+
+def test_r12_flags_are_checked_and_a_checkpoint_from_before_resumes(tmp_path):
+    from sold_agent.train.loop import OnlineLoop, _legacy_config
+
+    with pytest.raises(ValueError, match="--seed-policy must be one of"):
+        train(run(tmp_path / "a", None, autoencoder="state", seed_policy="oracle"))
+    with pytest.raises(ValueError, match="--seed-steps must be >= 0"):
+        train(run(tmp_path / "b", None, autoencoder="state", seed_steps=-1))
+    assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["seed_policy"] == "random"
+    assert _legacy_config({"loop": {"seed_policy": "thirds"}})["loop"]["seed_policy"] == "thirds"
+    out = tmp_path / "old"
+    train(run(out, None, autoencoder="state", steps=25))
+    path = out / "checkpoints" / "latest.pt"
+    state = {k: v for k, v in load_checkpoint(path).items() if k != "format"}
+    state["config"]["loop"].pop("seed_policy")
+    save_checkpoint(path, state)
+    loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
+    loop.close()
+    assert loop.step == 25
+    with pytest.raises(CheckpointError, match=r"different configuration \(\['loop'\]\)"):
+        OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, seed_policy="thirds"))

@@ -263,6 +263,10 @@ class LoopConfig:
     """The online loop (agent.md §11)."""
 
     seed_steps: int = 250  # random actions first
+    # R12 (ours, off in every preset): what plays the seed steps: 'random' (paper) or 'thirds', by seed
+    # episode index a third each of random, scripted-oracle and per-step mixed episodes (S3's kinds, from
+    # the env's oracle), so that the reward model sees the target reached and the goal achieved
+    seed_policy: str = "random"
     train_every: int = 25  # agent steps between update rounds
     updates: int = 2  # updates per round
     eval_every: int = 1_500  # agent steps, evaluated at the next episode boundary, including step 0

@@ -50,6 +50,21 @@ def episode_kind(policy: str, index: int) -> str:
     return "random" if policy == "random" else KINDS[index % 3]
 
 
+def scripted_action(
+    kind: str, oracle: Any, info: dict[str, Any], rng: np.random.Generator, low: np.ndarray, high: np.ndarray
+) -> np.ndarray | None:
+    """The action of one step of a ``kind`` episode where it comes from the oracle, else None (the caller
+    then draws a uniform one). 'scripted': the oracle's; 'mixed' (S3): with probability MIX_PROBABILITY the
+    oracle's plus N(0, MIX_NOISE) noise; 'random': None. Draws from ``rng`` only in 'mixed' episodes: one
+    uniform per step, then the noise. -> float32, clipped to [low, high]."""
+    if kind == "random" or (kind == "mixed" and rng.random() >= MIX_PROBABILITY):
+        return None
+    action = np.asarray(oracle(info), np.float64)
+    if kind == "mixed":
+        action = action + rng.normal(0.0, MIX_NOISE, action.shape)
+    return np.clip(action, low, high).astype(np.float32)
+
+
 def play_episode(
     env: Any, seed: int, steps: int, segmentation: bool, kind: str = "random", entities: bool = False
 ) -> dict[str, np.ndarray]:
@@ -77,13 +92,8 @@ def play_episode(
     masks = [envs.segmentation(env)] if segmentation else []
     where = [envs.entity_positions(env, info)] if entities else []
     for step in range(steps):
-        scripted = kind == "scripted" or (kind == "mixed" and rng.random() < MIX_PROBABILITY)
-        if scripted:
-            action = np.asarray(oracle(info), np.float64)
-            if kind == "mixed":
-                action = action + rng.normal(0.0, MIX_NOISE, action.shape)
-            action = np.clip(action, low, high).astype(np.float32)
-        else:
+        action = scripted_action(kind, oracle, info, rng, low, high)
+        if action is None:
             action = env.action_space.sample()
         obs, reward, terminated, truncated, info = env.step(action)
         frames.append(obs)

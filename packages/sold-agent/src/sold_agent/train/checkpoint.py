@@ -162,6 +162,7 @@ LEGACY_DEFAULTS = {
     "pretrain.schedule": "cosine",
     "pretrain.mask_supervision": 0.0,
     "loop.pretrain_frames": 0,  # train runs: pre-training data was counted in episodes only
+    "loop.seed_policy": "random",  # train runs: seed steps were random before R12
 }
 
 

@@ -30,6 +30,7 @@ from tqdm import tqdm
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
 from sold_agent.config import PRETRAIN_EPISODE_FRAMES, preset, resolve_device, to_dict
+from sold_agent.data.collect import episode_kind, scripted_action
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
@@ -180,6 +181,24 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
     return config
 
 
+def _with_seed_flags(chosen: Any, run: TrainRun) -> Any:
+    """The preset with --seed-policy and --seed-steps applied where given (R12), checked."""
+    import dataclasses
+
+    from sold_agent.data.collect import POLICIES
+
+    loop = chosen.loop
+    if run.seed_policy is not None:
+        if run.seed_policy not in POLICIES:
+            raise ValueError(f"--seed-policy must be one of {list(POLICIES)}, got {run.seed_policy!r}")
+        loop = dataclasses.replace(loop, seed_policy=run.seed_policy)
+    if run.seed_steps is not None:
+        if run.seed_steps < 0:
+            raise ValueError(f"--seed-steps must be >= 0, got {run.seed_steps}")
+        loop = dataclasses.replace(loop, seed_steps=run.seed_steps)
+    return dataclasses.replace(chosen, loop=loop)
+
+
 def _legacy_config(saved: dict[str, Any]) -> dict[str, Any]:
     """A checkpoint config as this version writes it: w/o-OCE runs from before the pre-trained CNN were
     all trained from scratch; runs from before ``loop.pretrain_frames`` counted pre-training episodes only
@@ -204,7 +223,7 @@ class OnlineLoop:
             raise ValueError("--steps must be >= 1")
         check_autoencoder_flags(run)
         self.run = run
-        chosen = preset(run.preset, run.autoencoder)
+        chosen = _with_seed_flags(preset(run.preset, run.autoencoder), run)
         self.learn, self.loop = chosen.learn, chosen.loop
         device = resolve_device(run.device)
         self.env = envs.make_env(run.env)
@@ -234,6 +253,10 @@ class OnlineLoop:
         torch.manual_seed(run.seed)
         self.agent = agent = SOLDAgent(chosen, action_dim, device)
         agent.attach_env(self.env)  # state slots: refuses envs without a scene state (DMC, Meta-World)
+        # R12: the env's oracle for the scripted and mixed seed episodes (raises for envs without one)
+        self.oracle = envs.scripted_policy(self.env) if self.loop.seed_policy != "random" else None
+        self.info: dict[str, Any] = {}
+        self.seed_kind = "random"  # what plays the current episode's seed steps
         self.config = _config(run, chosen)
         self.repeat = int(self.env.unwrapped.action_repeat)
         pretrain_env_steps = 0  # where the checkpoint does not record its data (older ones): unknown, 0
@@ -316,6 +339,11 @@ class OnlineLoop:
         """Start a training episode (the run's seed on the first one) and store its first frame."""
         obs, info = self.recorder.reset(seed=self.run.seed if self.first_reset else None)
         self.first_reset, self.need_reset = False, False
+        self.info = info
+        if self.oracle is not None and self.step < self.loop.seed_steps:
+            # R12: seed episode k (every seed episode has the env's full length) is of kind k mod 3
+            self.seed_kind = episode_kind(self.loop.seed_policy, self.step // int(self.env.unwrapped.max_episode_steps))
+            self.oracle.reset()
         self.episode = self.agent.observe(EpisodeState(), obs, True, info)
         zeros = np.zeros(self.replay.arrays["action"].shape[1], np.float32)
         self.replay.add(obs, zeros, 0.0, True, False, **_cached(self.agent, self.episode))
@@ -324,10 +352,15 @@ class OnlineLoop:
         """One agent step: a random action during the seed steps, then the actor's sample; into the replay."""
         if self.step < self.loop.seed_steps:
             space = self.env.action_space
-            action = self.rng.uniform(space.low, space.high).astype(np.float32)
+            action = None
+            if self.oracle is not None:  # R12: the oracle's action in scripted and mixed seed episodes
+                action = scripted_action(self.seed_kind, self.oracle, self.info, self.rng, space.low, space.high)
+            if action is None:
+                action = self.rng.uniform(space.low, space.high).astype(np.float32)
         else:
             action = self.agent.act(self.episode, "train")
         obs, reward, terminated, truncated, info = self.recorder.step(action)
+        self.info = info
         self.step += 1
         self.bar.update(1)
         self.need_reset = terminated or truncated

@@ -51,6 +51,11 @@ class TrainRun:
     """random episodes collected for pre-training when no --savi / --cnn is given (default: the preset's)"""
     pretrain_steps: int | None = None
     """pre-training steps when no --savi / --cnn is given (default: the preset's schedule length)"""
+    seed_policy: Literal["random", "thirds"] | None = None
+    """what plays the seed steps (default: the preset's, 'random' in all): 'thirds' is R12, a third each of
+    random, scripted-oracle and per-step mixed seed episodes (the eight SOLD tasks; a deviation from the paper)"""
+    seed_steps: int | None = None
+    """agent steps before the first update, played by --seed-policy (default: the preset's, 250)"""
     replay_on_disk: bool = False
     """keep replay observations in a memmap under <out>/replay/ instead of RAM (long runs)"""
     tensorboard: bool = True
