@@ -9,7 +9,9 @@ Writes ``OUT.md`` and ``OUT.csv``. A cell is a run's final-step success (%) in i
 for a run without one, its final
 score over its last in-training evaluations (``results.stats.final_value``), marked ``*``. The bounds' runs
 are 100-episode evaluations themselves. Several runs of one method and task are listed in one cell, in the
-order of their folders, and each has a row in the list of runs below the table. Never paper-scale: the
+order of their folders, and each has a row in the list of runs below the table. Variants of a method (runs
+whose configs differ, labelled by ``results.collect.label_variants``) share its column; the list of runs keeps
+their labels, and a cell of a run with R12's scripted seed episodes is marked ``†``. Never paper-scale: the
 caption says so and names the preset, steps, wall time and hardware of every run.
 """
 
@@ -37,6 +39,14 @@ FIVE_TASKS = {
 }
 METHOD_ORDER = ("random", "sold-state", "sold", "sold-mask-supervised", "scripted-oracle")
 ESTIMATE = "*"  # a cell from the in-training evaluations, not a 100-episode `evaluate`
+SCRIPTED_SEEDS = "†"  # a run whose seed episodes mixed in the env's scripted oracle (sold-agent's R12)
+
+
+def scripted_seeds(run: Run) -> bool:
+    """Whether the run's seed steps were played partly by the env's oracle (R12: ``loop.seed_policy`` other
+    than 'random'; runs from before R12 record none and were random)."""
+    loop = (run.info.config or {}).get("loop") or {}
+    return loop.get("seed_policy", "random") != "random"
 
 
 @dataclass
@@ -52,7 +62,8 @@ class Score:
     def cell(self) -> str:
         if self.success is None:
             return "no score"
-        return f"{self.success:.0f}" + ("" if self.from_evaluate else ESTIMATE)
+        marks = ("" if self.from_evaluate else ESTIMATE) + (SCRIPTED_SEEDS if scripted_seeds(self.run) else "")
+        return f"{self.success:.0f}" + marks
 
 
 def score_of(run: Run) -> Score:
@@ -104,12 +115,30 @@ def agent_steps(run: Run) -> int:
     return run.info.budget_env_steps // max(run.info.action_repeat, 1)
 
 
+def seed_episodes(run: Run) -> str:
+    """What played a sold-agent run's seed steps: 'random', or 'R12 thirds, N steps'; '–' for the bounds and
+    for runs of other programs (their configs have no sold-agent ``loop`` section)."""
+    loop = (run.info.config or {}).get("loop")
+    if run.info.budget_env_steps == 0 or not isinstance(loop, dict):
+        return "–"
+    if not scripted_seeds(run):
+        return "random"
+    steps = loop.get("seed_steps")
+    return f"R12 {loop['seed_policy']}" + (f", {steps:,} steps" if steps is not None else "")
+
+
+def base_method(run: Run) -> str:
+    """The method without the variant label that ``results.collect.label_variants`` gave it: the variants of
+    a method share its column, each run with its own row (and label) below the table."""
+    return run.info.method.split(" [", 1)[0]
+
+
 def build(runs: list[Run], tasks: dict[str, str]) -> tuple[list[str], dict[tuple[str, str], list[Score]]]:
     """-> (methods in column order, scores per (method, env id)), for the runs of ``tasks`` only."""
     cells: dict[tuple[str, str], list[Score]] = {}
     for run in sorted(runs, key=lambda r: str(r.path)):
         if run.info.env_id in tasks:
-            cells.setdefault((run.info.method, run.info.env_id), []).append(score_of(run))
+            cells.setdefault((base_method(run), run.info.env_id), []).append(score_of(run))
     present = {m for m, _ in cells}
     methods = [m for m in METHOD_ORDER if m in present] + sorted(present - set(METHOD_ORDER))
     return methods, cells
@@ -131,7 +160,9 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         f"Final-step success (%) of the last checkpoint in its `sold-agent evaluate` (100 episodes on the "
         f"protocol's evaluation seeds unless the runs below say otherwise); {ESTIMATE}: no evaluation of the last "
         "checkpoint, the run's last in-training evaluations instead. "
-        "`random` and `scripted-oracle` are the untrained bounds (100 episodes each). –: not run.",
+        "`random` and `scripted-oracle` are the untrained bounds (100 episodes each). –: not run. "
+        f"{SCRIPTED_SEEDS}: the run's seed episodes mixed in the scripted oracle (sold-agent's R12, a deviation "
+        "from the paper's random seed steps).",
         "",
         "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",
         "|---|" + "---:|" * len(methods),
@@ -143,8 +174,9 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         "",
         "## Runs",
         "",
-        "| method | task | seed | success (%) | episodes | agent steps | wall time | hardware | folder |",
-        "|---|---|---:|---:|---:|---:|---|---|---|",
+        "| method | task | seed | success (%) | episodes | agent steps | seed episodes | wall time | hardware "
+        "| folder |",
+        "|---|---|---:|---:|---:|---:|---|---|---|---|",
     ]
     rows = []
     for env_id, name in tasks.items():
@@ -152,19 +184,22 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
             for score in cells.get((method, env_id), []):
                 run = score.run
                 folder = relative_path(run.path)
+                seeds = seed_episodes(run)
                 lines.append(
-                    f"| `{method}` | {name} | {run.info.seed} | {score.cell} | {score.episodes} | "
-                    f"{agent_steps(run):,} | {wall_time(run)} | {run.info.device or 'unknown'} | `{folder}` |"
+                    f"| `{run.info.method}` | {name} | {run.info.seed} | {score.cell} | {score.episodes} | "
+                    f"{agent_steps(run):,} | {seeds} | {wall_time(run)} | {run.info.device or 'unknown'} | `{folder}` |"
                 )
                 rows.append(
                     {
                         "method": method,
+                        "variant": run.info.method,
                         "env_id": env_id,
                         "seed": run.info.seed,
                         "success": score.success,
                         "episodes": score.episodes,
                         "from_evaluate": score.from_evaluate,
                         "agent_steps": agent_steps(run),
+                        "seed_episodes": seeds,
                         "wall_time": wall_time(run),
                         "preset": run.info.preset,
                         "hardware": run.info.device,

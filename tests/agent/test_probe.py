@@ -195,6 +195,7 @@ def test_sold_agent_probe_writes_json_and_png(tmp_path, capsys):
             str(out),
             "--fit-steps",
             "60",
+            "--mask-features",
         ]
     )
     printed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
@@ -204,9 +205,26 @@ def test_sold_agent_probe_writes_json_and_png(tmp_path, capsys):
     assert result["episodes"]["overlap_with_pretraining_seeds"] is None  # the record names no seeds
     assert set(result["rmse_px"]) == {"grip", "target", "distractors"} and "robot" in result
     assert printed["grip_rmse_px"] == result["rmse_px"]["grip"]
+    assert set(result["mask_feature_rmse_px"]) == {"centroids", "slots_and_centroids"}
+    assert printed["target_rmse_px_centroids"] == result["mask_feature_rmse_px"]["centroids"]["target"]
     assert list(data.glob("*.npz"))  # the episodes were collected once, 5 frames each
     slots, _ = savi_slots(savi, np.zeros((2, 3, 64, 64, 3), np.uint8))
     assert slots.shape == (2, 3, preset("debug").savi.num_slots, preset("debug").savi.slot_dim)
     with pytest.raises(SystemExit) as refused:
         main(["probe", str(tmp_path / "nope.pt")])
     assert refused.value.code == 2 and "does not exist" in capsys.readouterr().err
+
+
+def test_mask_features_by_hand():
+    """A slot whose mask is one pixel [r=2, c=5] of a 4 × 8 image: centroid (5.5, 2.5), area 1/32; a slot
+    sharing two pixels half and half: their mean weighted by the shares; an empty slot: the image centre."""
+    from sold_agent.probe.slots import mask_features
+
+    masks = torch.zeros(3, 4, 8)
+    masks[0, 2, 5] = 1.0
+    masks[1, 0, 0], masks[1, 3, 7] = 0.5, 0.5
+    got = mask_features(masks)
+    torch.testing.assert_close(got[0], torch.tensor([5.5, 2.5, 1 / 32]))
+    torch.testing.assert_close(got[1], torch.tensor([(0.5 + 7.5) / 2, (0.5 + 3.5) / 2, 1 / 32]))
+    torch.testing.assert_close(got[2], torch.tensor([4.0, 2.0, 0.0]))
+    assert mask_features(torch.rand(2, 5, 3, 4, 8)).shape == (2, 5, 3, 3)

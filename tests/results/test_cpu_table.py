@@ -23,30 +23,43 @@ def _evaluate(run: Path, successes: int, episodes: int = 100, env_steps: int = 3
 
 def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, capsys):
     runs = tmp_path / "runs"
-    reach, push = "SOLD/ReachSpecific-v0", "SOLD/PushSpecific-v0"
-    evaluated = make_run(runs, "sold-state", reach, 0, 40.0, budget=30_000, every=10_000)  # finals: 40 %
+    reach, push, groups = "SOLD/ReachSpecific-v0", "SOLD/PushSpecific-v0", "SOLD/ReachDistinctGroups-v0"
+    plain = {"loop": {"seed_steps": 500}}  # a sold-agent run from before R12: random seed steps
+    evaluated = make_run(runs, "sold-state", reach, 0, 40.0, budget=30_000, every=10_000, config=plain)  # 40 %
     _evaluate(evaluated, 73)
-    make_run(runs, "sold-state", push, 0, 20.0, budget=30_000, every=10_000)  # no evaluate/: its finals
-    stale = make_run(runs, "sold-state", "SOLD/ReachDistinct-v0", 0, 30.0, budget=30_000, every=10_000)
+    make_run(runs, "sold-state", push, 0, 20.0, budget=30_000, every=10_000, config=plain)  # no evaluate/
+    stale = make_run(runs, "sold-state", "SOLD/ReachDistinct-v0", 0, 30.0, budget=30_000, every=10_000, config=plain)
     _evaluate(stale, 90, env_steps=20_000)  # an earlier checkpoint's evaluation: not the run's score
     make_run(runs, "random", reach, 0, 1.0, preset=None, budget=0, n_evals=1, n_episodes=100)
     make_run(runs, "scripted-oracle", reach, 0, 100.0, preset=None, budget=0, n_evals=1, n_episodes=100)
-    make_run(runs, "sold-state", "SOLD/PickSpecific-v0", 0, 90.0)  # not one of the five: left out
+    make_run(runs, "sold-state", "SOLD/PickSpecific-v0", 0, 90.0, config=plain)  # not one of the five: left out
+    _evaluate(make_run(runs, "dreamerv3", reach, 0, 5.0, budget=30_000, every=10_000, config={"algo": {}}), 2)
+    r12 = {"loop": {"seed_policy": "thirds", "seed_steps": 1500}}  # seed episodes with the oracle: marked
+    _evaluate(make_run(runs, "sold-state", groups, 0, 10.0, budget=30_000, every=10_000, config=r12), 61)
     out = tmp_path / "table"
     assert main([str(runs), "--out", str(out)]) == 0
     markdown = out.with_suffix(".md").read_text()
     assert "**Not paper-scale results.**" in markdown and "Pick-Specific" not in markdown
     header = next(line for line in markdown.splitlines() if line.startswith("| Task"))
-    assert header == "| Task | `random` | `sold-state` | `scripted-oracle` |"
+    assert header == "| Task | `random` | `sold-state` | `scripted-oracle` | `dreamerv3` |"
     rows = {line.split(" | ")[0][2:]: line for line in markdown.splitlines() if line.startswith("| ")}
-    assert rows["Reach-Specific"] == "| Reach-Specific | 1 | 73 | 100 |"
-    assert rows["Push-Specific"] == "| Push-Specific | – | 20* | – |"
-    assert rows["Reach-Distinct"] == "| Reach-Distinct | – | 30* | – |"
-    assert rows["Reach-Distinct-Groups"] == "| Reach-Distinct-Groups | – | – | – |"
+    assert rows["Reach-Specific"] == "| Reach-Specific | 1 | 73 | 100 | 2 |"
+    assert rows["Push-Specific"] == "| Push-Specific | – | 20* | – | – |"
+    assert rows["Reach-Distinct"] == "| Reach-Distinct | – | 30* | – | – |"
+    assert rows["Reach-Distinct-Groups"] == "| Reach-Distinct-Groups | – | 61† | – | – |"
+    assert "†: the run's seed episodes mixed in the scripted oracle" in markdown
     table = list(csv.DictReader(open(out.with_suffix(".csv"))))
     evaluated_row = next(r for r in table if r["method"] == "sold-state" and r["env_id"] == reach)
     assert evaluated_row["episodes"] == "100" and evaluated_row["from_evaluate"] == "True"
-    assert evaluated_row["agent_steps"] == "15000"
+    assert evaluated_row["agent_steps"] == "15000" and evaluated_row["seed_episodes"] == "random"
+    r12_row = next(r for r in table if r["env_id"] == groups)
+    assert r12_row["seed_episodes"] == "R12 thirds, 1,500 steps" and r12_row["success"] == "61.0"
+    # a variant of sold-state (its config differs) shares the column and keeps its label in the runs list
+    assert r12_row["method"] == "sold-state" and r12_row["variant"].startswith("sold-state [")
+    assert f"| `{r12_row['variant']}` | Reach-Distinct-Groups |" in markdown
+    bound_row = next(r for r in table if r["method"] == "random")
+    other_program = next(r for r in table if r["method"] == "dreamerv3")  # no sold-agent loop in its config
+    assert bound_row["seed_episodes"] == "–" and other_program["seed_episodes"] == "–"
 
 
 def test_no_run_on_the_five_tasks_is_an_error(tmp_path, capsys):

@@ -24,7 +24,7 @@ from sold_agent.probe.episodes import PROBE_SEED_BASE, ProbeEpisodes, overlap_wi
 from sold_agent.probe.report import probe_picture
 from sold_agent.probe.segments import segment_scores
 from sold_agent.probe.set_probe import ProbeFit, fit_probe
-from sold_agent.probe.slots import savi_slots
+from sold_agent.probe.slots import savi_mask_features, savi_slots
 from sold_agent.world_model.savi.model import SAVi
 
 
@@ -35,13 +35,24 @@ def score_savi(
     mask_stride: int = 1,
     seed: int = 0,
     fit_steps: int = 1500,
+    with_mask_features: bool = False,
 ) -> tuple[dict[str, Any], ProbeFit]:
     """Probe a SAVi on the probe's episodes -> (scores, the probe fit). Masks (for FG-ARI and the best-slot
-    scores) are decoded for every ``mask_stride``-th frame of the held-out episodes."""
+    scores) are decoded for every ``mask_stride``-th frame of the held-out episodes. ``with_mask_features``
+    also fits the same set probe to each slot's mask centroid and area (every frame decoded), alone and
+    beside the slot vector: ``mask_feature_rmse_px``, scored on the same held-out episodes."""
     slots, masks = savi_slots(model, probe.frames, device, masks_for=probe.held_out, mask_stride=mask_stride)
-    fit = fit_probe(slots, probe.pixels, probe.held_out, probe.frames.shape[2], seed=seed, steps=fit_steps)
+    size = probe.frames.shape[2]
+    fit = fit_probe(slots, probe.pixels, probe.held_out, size, seed=seed, steps=fit_steps)
     seg = torch.from_numpy(probe.segmentation[probe.held_out][:, ::mask_stride])
     scores = {**position_scores(fit), **segment_scores(seg, masks)}
+    if with_mask_features:
+        features = savi_mask_features(model, probe.frames, device)
+        both = np.concatenate([slots, features], axis=-1)
+        scores["mask_feature_rmse_px"] = {
+            "centroids": fit_probe(features, probe.pixels, probe.held_out, size, seed=seed, steps=fit_steps).rmse,
+            "slots_and_centroids": fit_probe(both, probe.pixels, probe.held_out, size, seed=seed, steps=fit_steps).rmse,
+        }
     return scores, fit
 
 
@@ -59,6 +70,8 @@ def flat_metrics(scores: dict[str, Any], prefix: str = "probe/") -> dict[str, fl
     out = {f"{prefix}{name}_rmse_px": value for name, value in scores["rmse_px"].items()}
     out[f"{prefix}fg_ari"] = scores["fg_ari"]
     out[f"{prefix}fg_ari_with_robot"] = scores["fg_ari_with_robot"]
+    for kind, errors in scores.get("mask_feature_rmse_px", {}).items():
+        out.update({f"{prefix}{name}_rmse_px_{kind}": value for name, value in errors.items()})
     for name in ("robot", "object0"):
         if name in scores:
             out[f"{prefix}{name}_share"] = scores[name]["share"]
@@ -86,6 +99,9 @@ class ProbeRun:
     """the probe's initialisation and batches"""
     fit_steps: int = 1500
     """gradient steps of the probe fit"""
+    mask_features: bool = False
+    """also probe each slot's decoded mask centroid and area, alone and beside the slot vector (every frame of
+    every probe episode decoded: about as much CPU again as the slots)"""
     device: str = "auto"
 
 
@@ -108,7 +124,7 @@ def run_probe(run: ProbeRun) -> dict[str, Any]:
     start = time.process_time()
     steps = int(data.get("episode_steps", 25))  # the pre-training episodes' length (25 agent steps, §13.1)
     probe = probe_episodes(env_id, run.episodes, run.data, steps, env_kwargs=data.get("env_kwargs") or {})
-    scores, fit = score_savi(model, probe, device, run.mask_stride, run.seed, run.fit_steps)
+    scores, fit = score_savi(model, probe, device, run.mask_stride, run.seed, run.fit_steps, run.mask_features)
     result = {
         "checkpoint": str(path),
         "step": state.get("step"),

@@ -44,6 +44,42 @@ def savi_slots(
     return torch.cat(slots).numpy(), mask_out
 
 
+def mask_features(masks: torch.Tensor) -> torch.Tensor:
+    """masks (..., N, H, W), each pixel's weights over the N slots -> (..., N, 3) per slot: the mask's centroid
+    (x = column, y = row, pixel [r, c] centred at (c + 0.5, r + 0.5), as ``envs.entity_positions``) and its
+    area as a share of the image. An empty mask has its centroid at the image centre."""
+    h, w = masks.shape[-2:]
+    weight = masks.flatten(-2).sum(-1)  # (..., N)
+    cols = torch.arange(w, dtype=masks.dtype, device=masks.device) + 0.5
+    rows = torch.arange(h, dtype=masks.dtype, device=masks.device) + 0.5
+    safe = weight.clamp_min(1e-8)
+    x = (masks.sum(-2) * cols).sum(-1) / safe
+    y = (masks.sum(-1) * rows).sum(-1) / safe
+    empty = weight <= 1e-8
+    x, y = torch.where(empty, w / 2, x), torch.where(empty, h / 2, y)
+    return torch.stack([x, y, weight / (h * w)], dim=-1)
+
+
+@torch.no_grad()
+def savi_mask_features(
+    model: SAVi, frames: np.ndarray, device: torch.device | str = "cpu", batch: int = 8
+) -> np.ndarray:
+    """frames uint8 (E, T, H, W, 3) -> each slot's decoded mask reduced to (centroid x, y in pixels, area
+    share), float32 (E, T, N, 3), the slots encoded as ``savi_slots`` does: what the masks say of where each
+    entity is, beside what the slot vectors say."""
+    was_training = model.training
+    model.eval()
+    out = []
+    try:
+        for start in range(0, len(frames), batch):
+            images = to_float_images(torch.from_numpy(frames[start : start + batch])).to(device)
+            encoded, _ = model.encode(images)  # (B, T, N, D)
+            out.append(mask_features(model.decode(encoded).masks.squeeze(3)).cpu())  # masks (B, T, N, H, W)
+    finally:
+        model.train(was_training)
+    return torch.cat(out).numpy().astype(np.float32)
+
+
 def state_slots(probe: ProbeEpisodes) -> np.ndarray:
     """The sold-state slots (E, T, 1 + MAX_OBJECTS, FEATURES) of the probe's episodes, rebuilt from the
     recorded world positions. Colours mark the target as Reach-Specific does (object 0 red, the others blue:
@@ -69,4 +105,4 @@ def state_slots(probe: ProbeEpisodes) -> np.ndarray:
     return out
 
 
-__all__ = ["envs", "savi_slots", "state_slots"]
+__all__ = ["envs", "mask_features", "savi_mask_features", "savi_slots", "state_slots"]

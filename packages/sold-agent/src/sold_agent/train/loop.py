@@ -349,7 +349,8 @@ class OnlineLoop:
         self.replay.add(obs, zeros, 0.0, True, False, **_cached(self.agent, self.episode))
 
     def collect(self) -> None:
-        """One agent step: a random action during the seed steps, then the actor's sample; into the replay."""
+        """One agent step: during the seed steps a random action (or, with R12, the oracle's in scripted and
+        mixed seed episodes), then the actor's sample; into the replay."""
         if self.step < self.loop.seed_steps:
             space = self.env.action_space
             action = None
