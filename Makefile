@@ -39,7 +39,7 @@ install-results: .venv-results/.installed  # the results scripts (rliable, matpl
 TABLE_RUNS = results/bounds results/sold_cpu_recipe/sold results/sold_cpu_recipe/sold-state/SOLD-ReachSpecific-v0 \
 	results/dreamerv3_cpu results/sold_state_reach_family/sold-state/SOLD-ReachDistinct-v0 \
 	results/sold_state_reach_family/sold-state/SOLD-ReachDistinctGroups-v0 results/sold_state_relative_30k \
-	results/sold_state_push
+	results/sold_state_push results/sold_state_r12
 
 aggregate: install-results  # Table 1 and the curves from the committed runs, into results/tables/
 	.venv-results/bin/python -m results.aggregate $(TABLE_RUNS) --mixed-budgets --out results/tables  # CPU runs: equal wall time, not steps

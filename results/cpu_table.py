@@ -162,7 +162,7 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         "checkpoint, the run's last in-training evaluations instead. "
         "`random` and `scripted-oracle` are the untrained bounds (100 episodes each). –: not run. "
         f"{SCRIPTED_SEEDS}: the run's seed episodes mixed in the scripted oracle (sold-agent's R12, a deviation "
-        "from the paper's random seed steps).",
+        "from the paper's random seed steps). Several runs in one cell are in the order of the runs below.",
         "",
         "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",
         "|---|" + "---:|" * len(methods),

@@ -10,6 +10,14 @@ of reaching that frame, on the first 150, 300, ... training episodes. Every fit 
 held-out episodes (played after the training pool, so never fitted): Pearson correlation, and the mean
 prediction where the true reward is above 1 (the gripper within about 3 cm of the target).
 
+Two relational checks on every held-out frame: the gripper put at rest onto the target (true reward 2) and
+onto a distractor drawn at random (true reward 2 exp(-20 d), d the distractor-target distance). A model that
+found the odd one out predicts the first and not the second; one that learnt "a sphere under the gripper
+pays" predicts both.
+
+``--decoys``: one decoy episode per three training episodes, the oracle's reach to a distractor (the gripper
+sits on a sphere that does not pay), which neither the agent's replay nor R12's seed episodes hold.
+
 ``--augment colours``: each training sample's object colours go through one random map of colour space,
 the same for every object of the frame (a permutation of the RGB channels, each channel inverted or not).
 The map is one-to-one, so it keeps which colours are equal, and with them the odd one out and the reward of
@@ -26,6 +34,7 @@ import itertools
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -33,28 +42,33 @@ from torch import nn
 
 from sold_agent import envs
 from sold_agent.data.collect import episode_kind, scripted_action
-from sold_agent.world_model.state_slots import POSITION_SCALE, StateSlots
+from sold_agent.world_model.state_slots import POSITION_SCALE, TYPE_OBJECT, StateSlots
 
 SEED_BASE = 8_000_000
+DECOY_SEED_BASE = 8_500_000
 COLOUR = slice(10, 13)  # the RGB features of a state slot (sold_agent.world_model.state_slots)
-TYPE_OBJECT = 1
 HIGH = 1.0  # a reward above this: the gripper within about 3 cm of the target (dense reward, two sim steps)
 
 
-def play(env, maker: StateSlots, index: int) -> tuple[np.ndarray, np.ndarray]:
-    """Episode ``index`` -> slots (T, N, 14) of the frames after each step and their rewards (T,)."""
-    seed = SEED_BASE + index
-    kind = episode_kind("thirds", index)
+def play(env: Any, maker: StateSlots, index: int, decoy: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Episode ``index`` -> slots (T, N, 14) of the frames after each step and their rewards (T,). A decoy
+    episode (seeds DECOY_SEED_BASE on) is the oracle's reach to a distractor drawn at reset: the gripper
+    sits on a sphere that does not pay, the states R12's data lacks."""
+    seed = (DECOY_SEED_BASE if decoy else SEED_BASE) + index
+    kind = "scripted" if decoy else episode_kind("thirds", index)
     _, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     oracle = envs.scripted_policy(env)
     oracle.reset()
     space = env.action_space
+    # a decoy's distractor (drawn only in decoy episodes, so that the others draw as they did before decoys)
+    chosen = 1 + int(rng.integers(max(int(info["num_objects"]) - 1, 1))) if decoy else 0
     _, previous = maker(envs.scene_entities(info), None)
     slots, rewards = [], []
     done = False
     while not done:
-        action = scripted_action(kind, oracle, info, rng, space.low, space.high)
+        seen = {**info, "target_pos": info["object_pos"][chosen]} if decoy else info
+        action = scripted_action(kind, oracle, seen, rng, space.low, space.high)
         if action is None:
             action = rng.uniform(space.low, space.high).astype(np.float32)
         _, reward, terminated, truncated, info = env.step(action)
@@ -66,15 +80,15 @@ def play(env, maker: StateSlots, index: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 class RewardModel(nn.Module):
-    """One frame's slots (B, N, 14) -> reward (B,): a [out] token and the slots through a 2-layer
-    transformer of width 64 (the size of the small preset's SATs), then an MLP on the token."""
+    """One frame's slots (B, N, 14) -> reward (B,): a [out] token and the slots through a transformer
+    (by default 2 layers of width 64, the size of the small preset's SATs), then an MLP on the token."""
 
-    def __init__(self, features: int, dim: int = 64) -> None:
+    def __init__(self, features: int, dim: int = 64, layers: int = 2) -> None:
         super().__init__()
         self.embed = nn.Linear(features, dim)
         self.token = nn.Parameter(torch.zeros(1, 1, dim))
-        layer = nn.TransformerEncoderLayer(dim, 4, 128, dropout=0.0, batch_first=True, norm_first=True)
-        self.body = nn.TransformerEncoder(layer, 2, enable_nested_tensor=False)
+        layer = nn.TransformerEncoderLayer(dim, 4, 2 * dim, dropout=0.0, batch_first=True, norm_first=True)
+        self.body = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
         self.head = nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, 128), nn.SiLU(), nn.Linear(128, 1))
 
     def forward(self, slots: torch.Tensor) -> torch.Tensor:
@@ -121,15 +135,35 @@ def score(pred: torch.Tensor, true: torch.Tensor) -> dict[str, float]:
     }
 
 
-def fit(x, y, held_x, held_y, steps: int, seed: int, augment: bool) -> dict[str, float]:
-    """Fit on (x, y) (a tenth of the frames, by episode order, picks the stopping step); score on held."""
+def fit(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    held_x: torch.Tensor,
+    held_y: torch.Tensor,
+    steps: int,
+    seed: int,
+    augment: bool,
+    stop: torch.Tensor | None = None,
+    lr: float = 1e-3,
+    warmup: int = 0,
+    width: int = 64,
+    layers: int = 2,
+) -> dict[str, Any]:
+    """Fit on (x, y) and score on held. The stopping step is picked on the frames flagged in ``stop`` (B,), or,
+    without it, on the first tenth of the frames (the first tenth of the episodes). Adam at ``lr`` after a
+    linear warm-up of ``warmup`` steps; the curve (mean training loss of each 100 steps, the stopping set's
+    loss after them) is returned with the scores."""
     generator = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)
-    cut = len(x) // 10
-    stop_x, stop_y, x, y = x[:cut], y[:cut], x[cut:], y[cut:]
-    model = RewardModel(x.shape[-1])
-    optimiser = torch.optim.Adam(model.parameters(), lr=1e-3)
+    if stop is None:
+        stop = torch.zeros(len(x), dtype=torch.bool)
+        stop[: len(x) // 10] = True
+    stop_x, stop_y, x, y = x[stop], y[stop], x[~stop], y[~stop]
+    model = RewardModel(x.shape[-1], width, layers)
+    optimiser = torch.optim.Adam(model.parameters(), lr=lr)
+    ramp = torch.optim.lr_scheduler.LambdaLR(optimiser, lambda k: min(1.0, (k + 1) / warmup) if warmup else 1.0)
     best, best_state, best_step = float("inf"), None, 0
+    curve, running = [], 0.0
     for step in range(1, steps + 1):
         batch = torch.randint(len(x), (256,), generator=generator)
         inputs = colour_map(x[batch], generator) if augment else x[batch]
@@ -137,11 +171,15 @@ def fit(x, y, held_x, held_y, steps: int, seed: int, augment: bool) -> dict[str,
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
+        ramp.step()
+        running += float(loss)
         if step % 100 == 0:
             with torch.no_grad():
-                stop = float(((model(stop_x) - stop_y) ** 2).mean())
-            if stop < best:
-                best, best_state, best_step = stop, {k: v.clone() for k, v in model.state_dict().items()}, step
+                held = float(((model(stop_x) - stop_y) ** 2).mean())
+            curve.append({"step": step, "train_loss": round(running / 100, 5), "stop_loss": round(held, 5)})
+            running = 0.0
+            if held < best:
+                best, best_state, best_step = held, {k: v.clone() for k, v in model.state_dict().items()}, step
     model.load_state_dict(best_state)
 
     def predict(x: torch.Tensor) -> torch.Tensor:
@@ -153,9 +191,12 @@ def fit(x, y, held_x, held_y, steps: int, seed: int, augment: bool) -> dict[str,
     onto_target, true_target = moved_gripper(held_x, torch.ones(len(held_x), dtype=torch.long))
     pick = torch.Generator().manual_seed(seed)
     distractor = 2 + (torch.rand(len(held_x), generator=pick) * (objects - 1)).long()  # slots 2 .. objects
-    onto_distractor, true_distractor = moved_gripper(held_x, distractor)
+    some = objects >= 2  # frames with a distractor (every frame of the Distinct tasks)
+    onto_distractor, true_distractor = moved_gripper(held_x[some], distractor[some])
     return {
         "stopped_at": best_step,
+        "stop_frames": len(stop_x),
+        "curve": curve,
         **score(predict(held_x), held_y),
         "on_target": {"true": float(true_target.mean()), "pred": float(predict(onto_target).mean())},
         "on_distractor": {"true": float(true_distractor.mean()), "pred": float(predict(onto_distractor).mean())},
@@ -170,10 +211,35 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000, help="Adam steps per fit")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True, help="OUT.json and OUT.png")
-    parser.add_argument("--cache", type=Path, help="an .npz of the played episodes: read if it exists, else written")
+    parser.add_argument(
+        "--cache",
+        type=Path,
+        help="an .npz of the played episodes: read if it exists, else written (decoys: beside it, *_decoys.npz)",
+    )
+    parser.add_argument("--augment", nargs="+", choices=("none", "colours"), default=["none", "colours"])
+    parser.add_argument(
+        "--stop-set",
+        choices=("first", "spread"),
+        default="first",
+        help="the frames that pick the stopping step: "
+        "the first tenth of the training episodes, or every tenth episode (decoys included)",
+    )
+    parser.add_argument(
+        "--decoys",
+        action="store_true",
+        help="add a decoy episode per three training episodes (the oracle's reach to a distractor, seeds 8,500,000 on)",
+    )
+    parser.add_argument("--lr", type=float, default=1e-3, help="Adam's rate after the warm-up")
+    parser.add_argument("--warmup", type=int, default=0, help="linear warm-up steps (0: none)")
+    parser.add_argument("--width", type=int, default=64, help="the transformer's width (the small SATs': 64)")
+    parser.add_argument("--layers", type=int, default=2, help="the transformer's layers (the small SATs': 2)")
     args = parser.parse_args()
+    if args.lr <= 0 or args.warmup < 0 or args.width % 4 or args.width <= 0 or args.layers < 1:
+        raise SystemExit("--lr must be > 0, --warmup >= 0, --width a positive multiple of 4 heads, --layers >= 1")
     if sorted(args.sizes) != args.sizes or args.sizes[0] < 10:
         raise SystemExit("--sizes must be increasing episode counts of at least 10")
+    if args.steps < 100:
+        raise SystemExit("--steps must be >= 100 (the stopping step is chosen every 100)")
 
     env = envs.make_env(args.env)
     num_objects, has_goal = envs.scene_layout(env)
@@ -190,27 +256,62 @@ def main() -> None:
         if args.cache is not None:
             slots, rewards = (np.stack(a) for a in zip(*episodes, strict=True))
             np.savez_compressed(args.cache, slots=slots, rewards=rewards, env=args.env)
+    decoys = []
+    if args.decoys:
+        wanted = round(args.sizes[-1] / 3)
+        stash = None if args.cache is None else args.cache.with_name(args.cache.stem + "_decoys.npz")
+        if stash is not None and stash.exists():
+            cached = np.load(stash)
+            if cached["slots"].shape[0] < wanted or str(cached["env"]) != args.env:
+                raise SystemExit(f"{stash} holds {cached['slots'].shape[0]} decoy episodes of {cached['env']}")
+            decoys = list(zip(cached["slots"][:wanted], cached["rewards"][:wanted], strict=True))
+        else:
+            decoys = [play(env, maker, i, decoy=True) for i in range(wanted)]
+            if stash is not None:
+                slots, rewards = (np.stack(a) for a in zip(*decoys, strict=True))
+                np.savez_compressed(stash, slots=slots, rewards=rewards, env=args.env)
     env.close()
     played = round(time.time() - start, 1)
     print(json.dumps({"env": args.env, "episodes": pool, "play_seconds": played}), flush=True)
 
-    def frames(ids: range) -> tuple[torch.Tensor, torch.Tensor]:
-        slots = np.concatenate([episodes[i][0] for i in ids])
-        return torch.from_numpy(slots), torch.from_numpy(np.concatenate([episodes[i][1] for i in ids]))
+    def frames(ids: range, extra: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The frames of episodes ``ids``, then of the first ``extra`` decoy episodes, and the flags of the
+        frames of every tenth of these episodes (the stopping set of ``--stop-set spread``)."""
+        chosen = [episodes[i] for i in ids] + decoys[:extra]
+        slots = np.concatenate([e[0] for e in chosen])
+        tenth = np.concatenate([np.full(len(e[1]), k % 10 == 0) for k, e in enumerate(chosen)])
+        rewards = np.concatenate([e[1] for e in chosen])
+        return torch.from_numpy(slots), torch.from_numpy(rewards), torch.from_numpy(tenth)
 
-    held_x, held_y = frames(range(args.sizes[-1], pool))
+    held_x, held_y, _ = frames(range(args.sizes[-1], pool))
     results = []
-    for augment, size in itertools.product((False, True), args.sizes):
-        x, y = frames(range(size))
+    for mode, size in itertools.product(args.augment, args.sizes):
+        augment = mode == "colours"
+        extra = round(size / 3) if args.decoys else 0
+        x, y, tenth = frames(range(size), extra)
         tick = time.time()
         line = {
             "episodes": size,
-            "augment": "colours" if augment else "none",
-            **fit(x, y, held_x, held_y, args.steps, args.seed, augment),
+            "decoy_episodes": extra,
+            "augment": mode,
+            **fit(
+                x,
+                y,
+                held_x,
+                held_y,
+                args.steps,
+                args.seed,
+                augment,
+                tenth if args.stop_set == "spread" else None,
+                args.lr,
+                args.warmup,
+                args.width,
+                args.layers,
+            ),
             "seconds": round(time.time() - tick, 1),
         }
         results.append(line)
-        print(json.dumps(line), flush=True)
+        print(json.dumps({k: v for k, v in line.items() if k != "curve"}), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     record = {
         "env": args.env,
@@ -218,34 +319,74 @@ def main() -> None:
         "held_out_episodes": args.held_out,
         "kinds": "random, scripted, mixed by episode index mod 3 (R12's thirds)",
         "fit_steps": args.steps,
+        "stop_set": args.stop_set,
+        "model": {"width": args.width, "layers": args.layers, "lr": args.lr, "warmup": args.warmup},
         "play_seconds": played,
         "fits": results,
     }
     args.out.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n")
     picture(results, args.env, args.out.with_suffix(".png"))
+    curves(results, args.env, args.out.with_name(args.out.name + "_curves.png"))
 
 
 def picture(results: list[dict], env_id: str, path: Path) -> None:
+    """Held-out correlation, the mean prediction where the reward is high, and the relational check (the
+    gripper put onto the target, or onto a distractor), against the number of training episodes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     for augment, style in (("none", "o-"), ("colours", "s--")):
         rows = [r for r in results if r["augment"] == augment]
+        if not rows:
+            continue
         sizes = [r["episodes"] for r in rows]
         axes[0].plot(sizes, [r["corr"] for r in rows], style, label=f"augment: {augment}")
         axes[1].plot(sizes, [r["pred_where_high"] for r in rows], style, label=f"augment: {augment}")
+        axes[2].plot(
+            sizes, [r["on_target"]["pred"] for r in rows], style, color="C2", label=f"on the target ({augment})"
+        )
+        axes[2].plot(
+            sizes, [r["on_distractor"]["pred"] for r in rows], style, color="C3", label=f"on a distractor ({augment})"
+        )
     truth = results[0]["true_where_high"]
     axes[1].axhline(truth, color="k", lw=0.8, ls=":", label=f"true ({truth:.2f})")
+    axes[2].axhline(results[0]["on_target"]["true"], color="C2", lw=0.8, ls=":", label="true, on the target")
+    axes[2].axhline(results[0]["on_distractor"]["true"], color="C3", lw=0.8, ls=":", label="true, on a distractor")
     axes[0].set_ylabel("held-out correlation")
     axes[1].set_ylabel(f"mean prediction where reward > {HIGH}")
+    axes[2].set_ylabel("mean prediction, gripper moved onto ...")
     for ax in axes:
         ax.set_xscale("log")
         ax.set_xlabel("training episodes (scenes)")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
     fig.suptitle(f"{env_id}: a reward model on one frame's state slots, by the number of scenes", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def curves(results: list[dict], env_id: str, path: Path) -> None:
+    """Every fit's training loss and stopping-set loss against the Adam step, the chosen step marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 3.6))
+    for k, r in enumerate(results):
+        steps = [c["step"] for c in r["curve"]]
+        label = f"{r['episodes']} ep., {r.get('decoy_episodes', 0)} decoys, augment {r['augment']}"
+        ax.plot(steps, [c["train_loss"] for c in r["curve"]], color=f"C{k}", lw=0.8, ls="--")
+        ax.plot(steps, [c["stop_loss"] for c in r["curve"]], color=f"C{k}", lw=1.2, label=label)
+        ax.axvline(r["stopped_at"], color=f"C{k}", lw=0.6, ls=":")
+    ax.set_yscale("log")
+    ax.set_xlabel("Adam step")
+    ax.set_ylabel("MSE: stopping set (solid), training batches (dashed)")
+    ax.legend(fontsize=7)
+    ax.set_title(f"{env_id}: the reward fits' curves (dotted: the step kept)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -254,7 +254,12 @@ class OnlineLoop:
         self.agent = agent = SOLDAgent(chosen, action_dim, device)
         agent.attach_env(self.env)  # state slots: refuses envs without a scene state (DMC, Meta-World)
         # R12: the env's oracle for the scripted and mixed seed episodes (raises for envs without one)
-        self.oracle = envs.scripted_policy(self.env) if self.loop.seed_policy != "random" else None
+        self.oracle = None
+        if self.loop.seed_policy != "random":
+            try:
+                self.oracle = envs.scripted_policy(self.env)
+            except ValueError as error:
+                raise ValueError(f"--seed-policy {self.loop.seed_policy} needs the env's oracle: {error}") from error
         self.info: dict[str, Any] = {}
         self.seed_kind = "random"  # what plays the current episode's seed steps
         self.config = _config(run, chosen)
