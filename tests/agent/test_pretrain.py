@@ -302,3 +302,15 @@ def test_a_cnn_pretraining_resumes_and_is_refused_as_savi(tiny_data, tmp_path):
     assert load_checkpoint(out / "checkpoints" / "latest.pt")["step"] == 3
     with pytest.raises(ValueError, match="SAVi options"):
         pretrain(debug_run(tiny_data, tmp_path / "micro", autoencoder="cnn", micro_batch=2))
+
+
+def test_num_slots_sets_savis_slot_count_and_is_checked(tiny_data, tmp_path):
+    """S6: --num-slots replaces the preset's slot count in the model, its checkpoint and its config."""
+    assert debug_run(tiny_data, tmp_path / "a").configs()[0].num_slots == preset("debug").savi.num_slots
+    pretrain(debug_run(tiny_data, tmp_path / "b", steps=2, num_slots=5))
+    model, state = load_savi(tmp_path / "b" / "checkpoints" / "latest.pt")
+    assert state["config"]["savi.num_slots"] == 5 and model.config.num_slots == 5
+    with pytest.raises(ValueError, match="--num-slots"):
+        debug_run(tiny_data, tmp_path / "c", num_slots=0).configs()
+    with pytest.raises(ValueError, match="--num-slots"):
+        debug_run(tiny_data, tmp_path / "d", num_slots=4, autoencoder="cnn").target()

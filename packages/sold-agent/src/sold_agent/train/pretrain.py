@@ -105,6 +105,9 @@ class PretrainRun:
     implicit differentiation), or the last with a straight-through path to its initial slots (BO-QSA)"""
     decoder_kernel: int | None = None
     """SAVi decoder kernel size (the preset's: 5); 3 makes the decoder, most of a step, ~2.5x cheaper"""
+    num_slots: int | None = None
+    """S6: SAVi's slot count (the presets': 7; the paper: 2-10 by task); `sold-agent train --num-slots` must
+    match it to load the checkpoint"""
     probe_episodes: int = 0
     """score the slot probe (`sold-agent probe`) at evaluations on this many probe episodes (0: off; the
     probe's own seeds, collected once into --probe-data)"""
@@ -134,7 +137,9 @@ class PretrainRun:
     def configs(self) -> tuple[SAViConfig, PretrainConfig]:
         chosen = preset(self.preset)
         savi = chosen.savi
-        for name in ("decode_chunk", "slot_gradient", "decoder_kernel"):
+        if self.num_slots is not None and self.num_slots < 1:
+            raise ValueError(f"--num-slots must be >= 1, got {self.num_slots}")
+        for name in ("decode_chunk", "slot_gradient", "decoder_kernel", "num_slots"):
             if getattr(self, name) is not None:
                 savi = dataclasses.replace(savi, **{name: getattr(self, name)})
         names = [f.name for f in dataclasses.fields(PretrainConfig)]
@@ -145,10 +150,10 @@ class PretrainRun:
 
     def target(self) -> PretrainTarget:
         """The autoencoder being pre-trained, at the preset's sizes."""
-        savi_only = ("decode_chunk", "slot_gradient", "decoder_kernel")
+        savi_only = ("decode_chunk", "slot_gradient", "decoder_kernel", "num_slots")
         if self.autoencoder == "cnn" and (any(getattr(self, n) is not None for n in savi_only) or self.micro_batch):
             raise ValueError(
-                "--decode-chunk, --slot-gradient, --decoder-kernel and --micro-batch are SAVi options; "
+                "--decode-chunk, --slot-gradient, --decoder-kernel, --num-slots and --micro-batch are SAVi options; "
                 "the CNN autoencoder has none of them"
             )
         if self.autoencoder == "cnn" and self.probe_episodes:
