@@ -112,6 +112,34 @@ def test_resume_after_an_interruption_gives_the_same_run(debug_savi, tmp_path, m
         assert torch.equal(tensor, b["agent"]["model"][key]), key
 
 
+def test_num_slots_trains_with_a_savi_of_that_many_slots_and_refuses_the_others(tiny_data, debug_savi, tmp_path):
+    """S6: --num-slots sets the agent's SAVi slot count; a checkpoint of another count is refused, and the
+    flag has no meaning for state slots."""
+    five = tmp_path / "savi5"
+    pretrain(
+        PretrainRun(
+            data=tiny_data,
+            out=five,
+            steps=2,
+            preset="debug",
+            device="cpu",
+            tensorboard=False,
+            val_episodes=2,
+            progress=False,
+            num_slots=5,
+        )
+    )
+    out = tmp_path / "run5"
+    train(run(out, five / "checkpoints" / "latest.pt", steps=60, num_slots=5))
+    assert json.loads((out / "config.json").read_text())["savi"]["num_slots"] == 5
+    weights = load_checkpoint(out / "checkpoints" / "latest.pt")["agent"]["model"]
+    assert [tuple(v.shape) for k, v in weights.items() if k.endswith("initializer.slots")] == [(1, 5, 32)]
+    with pytest.raises(CheckpointError, match="num_slots 3 does not match the debug preset's 5"):
+        train(run(tmp_path / "a", debug_savi, num_slots=5))
+    with pytest.raises(ValueError, match="--num-slots"):
+        train(run(tmp_path / "b", None, autoencoder="state", num_slots=5))
+
+
 def test_bad_inputs_give_clear_errors(debug_savi, tmp_path):
     with pytest.raises(KeyError, match="SOLD/ReachSpecific-v0"):
         train(run(tmp_path / "a", debug_savi, env="SOLD/Reach-v9"))

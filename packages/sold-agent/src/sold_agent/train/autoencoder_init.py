@@ -89,6 +89,7 @@ def pretrain_first(run: TrainRun, out: Path, device: str) -> Path:
             steps=steps,
             preset=run.preset,
             autoencoder=run.autoencoder,
+            num_slots=run.num_slots,
             seed=run.seed,
             device=device,
             tensorboard=run.tensorboard,

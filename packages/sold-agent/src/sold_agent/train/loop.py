@@ -181,8 +181,8 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
     return config
 
 
-def _with_seed_flags(chosen: Any, run: TrainRun) -> Any:
-    """The preset with --seed-policy and --seed-steps applied where given (R12), checked."""
+def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
+    """The preset with --seed-policy and --seed-steps (R12) and --num-slots (S6) applied where given, checked."""
     import dataclasses
 
     from sold_agent.data.collect import POLICIES
@@ -196,7 +196,14 @@ def _with_seed_flags(chosen: Any, run: TrainRun) -> Any:
         if run.seed_steps < 0:
             raise ValueError(f"--seed-steps must be >= 0, got {run.seed_steps}")
         loop = dataclasses.replace(loop, seed_steps=run.seed_steps)
-    return dataclasses.replace(chosen, loop=loop)
+    savi = chosen.savi
+    if run.num_slots is not None:
+        if run.autoencoder != "savi":
+            raise ValueError(f"--num-slots is SAVi's slot count; --autoencoder {run.autoencoder} has none to set")
+        if run.num_slots < 1:
+            raise ValueError(f"--num-slots must be >= 1, got {run.num_slots}")
+        savi = dataclasses.replace(savi, num_slots=run.num_slots)
+    return dataclasses.replace(chosen, loop=loop, savi=savi)
 
 
 def _legacy_config(saved: dict[str, Any]) -> dict[str, Any]:
@@ -223,7 +230,7 @@ class OnlineLoop:
             raise ValueError("--steps must be >= 1")
         check_autoencoder_flags(run)
         self.run = run
-        chosen = _with_seed_flags(preset(run.preset, run.autoencoder), run)
+        chosen = _with_run_flags(preset(run.preset, run.autoencoder), run)
         self.learn, self.loop = chosen.learn, chosen.loop
         device = resolve_device(run.device)
         self.env = envs.make_env(run.env)

@@ -56,6 +56,8 @@ class TrainRun:
     random, scripted-oracle and per-step mixed seed episodes (the eight SOLD tasks; a deviation from the paper)"""
     seed_steps: int | None = None
     """agent steps before the first update, played by --seed-policy (default: the preset's, 250)"""
+    num_slots: int | None = None
+    """S6: SAVi's slot count (default: the preset's, 7); a --savi checkpoint must have the same"""
     replay_on_disk: bool = False
     """keep replay observations in a memmap under <out>/replay/ instead of RAM (long runs)"""
     tensorboard: bool = True
