@@ -10,7 +10,8 @@ segment) and the target (object 0):
 - ``mask_centroid``: the centroid of the best slot's decoded mask (the slot holding most of the segment);
 - ``vector``: an MLP from the best slot's vector alone to the pixel (fitted on the fitted episodes' frames,
   scored on the held-out ones): the position the slot carries once it is found;
-- ``best_slot_holds``: what else the best slot covers (background, table, robot, other objects);
+- ``best_slot_holds``: what else the best slot covers (background, table, robot, other objects), also by
+  episode kind (random, scripted, mixed: where the gripper comes near the target);
 - ``identified``: how often a per-slot classifier of the slot vectors (fitted the same way) picks the best
   slot, and the ``vector`` read-out of the slot it picks (find, then read).
 
@@ -134,6 +135,7 @@ def main() -> None:
     seg = probe.segmentation[:, :: args.stride].reshape(e * t, *probe.segmentation.shape[2:])
     pixels = probe.pixels[:, :: args.stride].reshape(e * t, 6, 2).astype(np.float64)
     fitted = np.repeat(~probe.held_out, t)
+    kinds = np.repeat(probe.kinds, t)  # random, scripted, mixed per frame
     flat = slots.reshape(e * t, *slots.shape[2:])
     centroids = mask_features(masks)[..., :2].numpy()  # (F, N, 2)
     best = best_slots(torch.from_numpy(seg).long(), masks)
@@ -147,6 +149,13 @@ def main() -> None:
             "best_slot_holds": composition(
                 seg[held], masks[torch.from_numpy(held)], best[segment]["slot"][held], ids[segment]
             ),
+            "best_slot_holds_by_kind": {
+                str(kind): composition(
+                    seg[mine], masks[torch.from_numpy(mine)], best[segment]["slot"][mine], ids[segment]
+                )
+                for kind in np.unique(probe.kinds)
+                for mine in [held & (kinds == kind)]
+            },
         }
         print(name, json.dumps(result[name]), flush=True)
     result["cpu_seconds"] = round(time.process_time() - start, 1)
