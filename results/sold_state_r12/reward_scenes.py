@@ -172,7 +172,7 @@ def fit(
         loss.backward()
         optimiser.step()
         ramp.step()
-        running += float(loss)
+        running += loss.item()
         if step % 100 == 0:
             with torch.no_grad():
                 held = float(((model(stop_x) - stop_y) ** 2).mean())
@@ -384,7 +384,7 @@ def curves(results: list[dict], env_id: str, path: Path) -> None:
         ax.axvline(r["stopped_at"], color=f"C{k}", lw=0.6, ls=":")
     ax.set_yscale("log")
     ax.set_xlabel("Adam step")
-    ax.set_ylabel("MSE: stopping set (solid), training batches (dashed)")
+    ax.set_ylabel("MSE (solid: stopping set; dashed: training)")
     ax.legend(fontsize=7)
     ax.set_title(f"{env_id}: the reward fits' curves (dotted: the step kept)", fontsize=9)
     fig.tight_layout()
