@@ -1,11 +1,12 @@
 """The slot probe of SAVi pre-training runs against their CPU time: one PNG, one line per run.
 
-    python results/savi_pretrain/probe_curve.py RUN [RUN ...] --out probe_curve.png [--labels A B ...]
+    python results/savi_pretrain/probe_curve.py RUN [RUN ...] --out probe_curve.png [--labels A B ...] [--x step]
 
 Reads each run's ``metrics.jsonl`` (``sold-agent pretrain --probe-episodes N``): the set probe's held-out RMSE
 in pixels for the grip site and the target, FG-ARI with the robot and over frames 10-18, against
 ``cpu/train_core_hours`` (process CPU time of all segments, evaluations and probes left out). Dashed: the
-targets of issue 18 (2 px; FG-ARI 0.5 with the robot, 0.75 over frames 10-18).
+targets of issue 18 (2 px; FG-ARI 0.5 with the robot, 0.75 over frames 10-18). ``--x step`` draws the same
+against the training step instead, for runs whose CPU-hours are not comparable (different machines).
 """
 
 from __future__ import annotations
@@ -25,11 +26,13 @@ PANELS = (
 )
 
 
-def points(run: Path, key: str) -> tuple[list[float], list[float]]:
+X_AXES = {"core_hours": ("cpu/train_core_hours", "training core-hours"), "step": ("step", "training step")}
+
+
+def points(run: Path, key: str, x_key: str = "cpu/train_core_hours") -> tuple[list[float], list[float]]:
+    """(x, y) of every logged row of ``run/metrics.jsonl`` that holds ``key`` and ``x_key``."""
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()]
-    picked = [
-        (r["cpu/train_core_hours"], r[key]) for r in rows if r.get(key) is not None and "cpu/train_core_hours" in r
-    ]
+    picked = [(r[x_key], r[key]) for r in rows if r.get(key) is not None and x_key in r]
     return [x for x, _ in picked], [y for _, y in picked]
 
 
@@ -38,7 +41,9 @@ def main() -> None:
     parser.add_argument("runs", type=Path, nargs="+")
     parser.add_argument("--labels", nargs="+")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--x", choices=sorted(X_AXES), default="core_hours", help="the horizontal axis")
     args = parser.parse_args()
+    x_key, x_label = X_AXES[args.x]
     labels = args.labels or [run.name for run in args.runs]
     if len(labels) != len(args.runs):
         raise SystemExit("--labels needs one label per run")
@@ -47,11 +52,11 @@ def main() -> None:
     for i, (key, title, target) in enumerate(PANELS):
         ax = figure.add_subplot(1, len(PANELS), i + 1)
         for run, label in zip(args.runs, labels, strict=True):
-            x, y = points(run, key)
+            x, y = points(run, key, x_key)
             ax.plot(x, y, marker="o", markersize=3, label=label)
         ax.axhline(target, color="0.4", linestyle="--", linewidth=1)
         ax.set_title(title, fontsize=9)
-        ax.set_xlabel("training core-hours", fontsize=8)
+        ax.set_xlabel(x_label, fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     figure.axes[0].legend(fontsize=7)
