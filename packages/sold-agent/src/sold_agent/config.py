@@ -117,6 +117,11 @@ class PretrainConfig:
     # S5 (ours, privileged; off in every preset): weight of a cross-entropy between SAVi's masks and the
     # ground-truth segmentation (world_model/savi/supervision.py); 0 = the paper's unsupervised SAVi
     mask_supervision: float = 0.0
+    # S7 (ours, unsupervised; off in every preset): the reconstruction loss weighs each pixel by
+    # 1 + foreground_weight · min(1, ‖x − background‖ / foreground_tau), the background being the per-pixel
+    # median of training frames (train/foreground.py); 0 = the paper's plain MSE
+    foreground_weight: float = 0.0
+    foreground_tau: float = 0.1
 
     def window_at(self, step: int) -> tuple[int, int]:
         """(frames, batch) of gradient step ``step`` (0-based)."""
@@ -144,6 +149,11 @@ class PretrainConfig:
             raise ValueError("lr and grad_clip must be positive")
         if not self.mask_supervision >= 0:  # also refuses NaN
             raise ValueError(f"mask_supervision must be >= 0, got {self.mask_supervision}")
+        if not self.foreground_weight >= 0 or not self.foreground_tau > 0:  # also refuses NaN
+            raise ValueError(
+                f"foreground_weight must be >= 0 and foreground_tau > 0, got {self.foreground_weight} and "
+                f"{self.foreground_tau}"
+            )
         if self.schedule not in ("cosine", "constant"):
             raise ValueError(f"schedule must be 'cosine' or 'constant', got {self.schedule!r}")
         if self.curriculum:

@@ -102,6 +102,13 @@ class EpisodeDataset:
         rows = [arrays[s][e - self.offsets[s], t] for s, e, t in zip(shards, episodes, steps, strict=True)]
         return torch.from_numpy(np.stack(rows))
 
+    def frames_at(self, episodes: np.ndarray, steps: np.ndarray) -> torch.Tensor:
+        """The frames of episodes (K,) at frame indices steps (K, T) -> uint8 (K, T, H, W, 3)."""
+        episodes = np.asarray(episodes, dtype=np.int64)
+        if episodes.size and (episodes.min() < 0 or episodes.max() >= len(self)):
+            raise IndexError(f"episode indices must lie in [0, {len(self)})")
+        return self._gather(self.shard_frames, episodes, np.asarray(steps))
+
     def check_window(self, seq_len: int) -> None:
         if seq_len > self.episode_length:
             raise DatasetError(f"sequences of {seq_len} frames do not fit episodes of {self.episode_length} frames")

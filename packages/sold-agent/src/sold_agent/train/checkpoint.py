@@ -161,6 +161,8 @@ LEGACY_DEFAULTS = {
     "savi.slot_gradient": "full",
     "pretrain.schedule": "cosine",
     "pretrain.mask_supervision": 0.0,
+    "pretrain.foreground_weight": 0.0,  # S7
+    "pretrain.foreground_tau": 0.1,
     "loop.pretrain_frames": 0,  # train runs: pre-training data was counted in episodes only
     "loop.seed_policy": "random",  # train runs: seed steps were random before R12
 }

@@ -47,6 +47,7 @@ from sold_agent.train.checkpoint import (
     rng_state,
     save_checkpoint,
 )
+from sold_agent.train.foreground import background_frame, foreground_weights, weighted_mse
 from sold_agent.train.pretrain_savi import RUNTIME_ONLY, evaluate, grid_image, savi_from_state
 from sold_agent.train.pretrain_target import LABELS, Pretrainable, PretrainTarget, autoencoder_of
 from sold_agent.train.pretrained import load_savi, target_for
@@ -126,6 +127,12 @@ class PretrainRun:
     mask_supervision: float | None = None
     """S5, privileged (off in every preset): weight of a cross-entropy tying SAVi's masks to the ground-truth
     segmentation (needs data collected with --segmentation); a diagnostic of what good slots give the agent"""
+    foreground_weight: float | None = None
+    """S7 (ours, unsupervised; off in every preset): weigh each pixel's reconstruction error by 1 + this where
+    the pixel differs from the data's median frame (the static background) by --foreground-tau or more; SAVi
+    only"""
+    foreground_tau: float | None = None
+    """S7: RGB distance (in [0, 1] units) from the background at which a pixel gets the full weight (0.1)"""
     max_minutes: float | None = None
     """stop (with a final evaluation, grid and checkpoint) once this much wall time has passed"""
     max_train_core_hours: float | None = None
@@ -202,6 +209,7 @@ def train_step(
     micro_batch: int = 0,
     segmentation: torch.Tensor | None = None,
     mask_weight: float = 0.0,
+    foreground: tuple[torch.Tensor, float, float] | None = None,
 ) -> tuple[float, float, float]:
     """One gradient step of an autoencoder (SAVi or CNN) on images (B, T, 3, H, W): MSE, global-norm
     clipping, Adam. -> (reconstruction loss, grad norm, mask loss).
@@ -214,6 +222,10 @@ def train_step(
     summed, each part's mean loss weighted by its share of the batch: the same loss and gradient as one
     pass (up to float rounding), with the memory of one micro-batch (decision A9). S5's mask loss is the
     exception only in rounding: it is a mean over sequences, each part's weighted by its share.
+
+    With ``foreground`` = (background (3, H, W), weight, tau) (S7; SAVi only) the reconstruction term of the
+    objective is ``weighted_mse`` with ``foreground_weights``; the loss returned is still the plain MSE, so
+    that runs with and without S7 compare. Micro-batches give the same step, as with the MSE.
     """
     supervised = segmentation is not None and mask_weight > 0
     optimizer.zero_grad(set_to_none=True)
@@ -224,6 +236,10 @@ def train_step(
         share = part.shape[0] / images.shape[0]
         output = model(part)
         objective = output.loss
+        if foreground is not None:
+            background, weight, tau = foreground
+            weights = foreground_weights(part, background, weight, tau)
+            objective = weighted_mse(output.decoded.reconstruction, part, weights)
         if supervised:
             part_mask = mask_cross_entropy(output.decoded.masks, seg_parts[index])
             objective = objective + mask_weight * part_mask
@@ -276,6 +292,8 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     supervised = train_config.mask_supervision > 0
     if supervised and target.name != "savi":
         raise ValueError("--mask-supervision supervises SAVi's masks; the CNN autoencoder has none")
+    if train_config.foreground_weight > 0 and target.name != "savi":
+        raise ValueError("--foreground-weight weighs SAVi's reconstruction; use it with --autoencoder savi")
     if supervised and train_set.shard_segmentation is None:
         raise DatasetError(f"--mask-supervision needs segmentation: {run.data} was collected without --segmentation")
     if train_config.curriculum and run.steps <= train_config.curriculum[-1][0]:
@@ -324,6 +342,12 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         dropped = cut_metrics(out, start)  # what the interrupted segment logged after its last checkpoint
         if dropped:
             print(f"{out}: dropped {dropped} metrics records after step {start}, the checkpoint resumed from")
+    foreground = None
+    if train_config.foreground_weight > 0:  # S7: the background, kept in the checkpoint for an exact resume
+        background = state["extra"].get("background") if run.resume else None
+        if background is None:
+            background = background_frame(train_set)
+        foreground = (background.to(device), train_config.foreground_weight, train_config.foreground_tau)
     resolved = {
         "preset": run.preset,
         "autoencoder": target.name,
@@ -400,6 +424,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                 run.micro_batch,
                 seg,
                 train_config.mask_supervision,
+                foreground,
             )
             frames_seen += frames * batch
             done = step + 1
@@ -465,6 +490,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                         "cpu_seconds": cpu_before + time.process_time() - cpu_start,
                         "eval_cpu_seconds": eval_cpu,
                         "frames_seen": frames_seen,
+                        **({"background": foreground[0].cpu()} if foreground is not None else {}),
                     },
                 }
                 if done % train_config.checkpoint_every == 0 or final:
