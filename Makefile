@@ -40,10 +40,13 @@ TABLE_RUNS = results/bounds results/sold_cpu_recipe/sold results/sold_cpu_recipe
 	results/dreamerv3_cpu results/sold_state_reach_family/sold-state/SOLD-ReachDistinct-v0 \
 	results/sold_state_reach_family/sold-state/SOLD-ReachDistinctGroups-v0 results/sold_state_relative_30k \
 	results/sold_state_push results/sold_state_r12
+# Runs the CPU table lists beside those (results.cpu_table keeps several runs of a cell apart; results.aggregate
+# would refuse them as duplicates: this one differs from results/sold_cpu_recipe/sold only in its SAVi)
+CPU_TABLE_EXTRA = results/sold_pixel_savi4245
 
 aggregate: install-results  # Table 1 and the curves from the committed runs, into results/tables/
 	.venv-results/bin/python -m results.aggregate $(TABLE_RUNS) --mixed-budgets --out results/tables  # CPU runs: equal wall time, not steps
-	.venv-results/bin/python -m results.cpu_table $(TABLE_RUNS) --out results/tables/cpu_five_tasks  # issue 19: the five CPU tasks
+	.venv-results/bin/python -m results.cpu_table $(TABLE_RUNS) $(CPU_TABLE_EXTRA) --out results/tables/cpu_five_tasks  # issue 19: the five CPU tasks
 
 $(TOOLS)/.installed:
 	$(PY) -m venv $(TOOLS)

@@ -136,6 +136,34 @@ def label_variants(runs: list[Run]) -> list[str]:
             notes.append(f"preset {preset}: {label} is {', '.join(paths)}: {every}")
         for run in group:
             run.info.method = labels[signatures[id(run)]]
+    return notes + _label_checkpoint_variants(runs)
+
+
+# NOT_VARIANT's pre-trained checkpoints: across tasks each run loads its own task's, so they make no variant;
+# but two runs of one task and seed that differ only in the checkpoint they loaded (a better SAVi, say) are
+PER_TASK_CHECKPOINTS = ("savi_checkpoint", "cnn_checkpoint")
+
+
+def _label_checkpoint_variants(runs: list[Run]) -> list[str]:
+    """Runs that share ``run_key`` after ``label_variants`` and differ in a pre-trained checkpoint get it named
+    in their label (``method [savi_checkpoint=...]``); -> one note per run labelled."""
+    by_key: dict[tuple[str, str, str, int], list[Run]] = defaultdict(list)
+    for run in runs:
+        if not is_bound(run):
+            by_key[run_key(run)].append(run)
+    notes = []
+    for group in by_key.values():
+        if len(group) < 2:
+            continue
+        for name in PER_TASK_CHECKPOINTS:
+            values = {id(run): run.info.config.get(name) for run in group}
+            if len(set(values.values())) < 2:
+                continue
+            for run in group:
+                preset = preset_of(run)
+                run.info.method = f"{run.info.method} [{name}={values[id(run)]}]"
+                notes.append(f"preset {preset}: {run.info.method} is {relative_path(run.path)}")
+            break
     return notes
 
 

@@ -243,6 +243,24 @@ def test_runs_of_one_method_with_different_configs_are_variants_labelled_by_what
     assert "duplicate run" in err and str(b) in err and str(d) in err
 
 
+def test_runs_of_one_task_and_seed_on_different_pretrained_checkpoints_are_variants(tmp_path, capsys) -> None:
+    """Issue 18: pixel sold on Reach-Specific, seed 0, with the recipe's SAVi and with a better one."""
+    a = make_run(tmp_path / "old", "sold", SPECIFIC[0], 0, 10, config={"seed": 0, "savi_checkpoint": "a/savi.pt"})
+    b = make_run(tmp_path / "new", "sold", SPECIFIC[0], 0, 30, config={"seed": 0, "savi_checkpoint": "b/savi.pt"})
+    # another task's run loads its own task's checkpoint: no variant of the others
+    c = make_run(tmp_path / "new", "sold", SPECIFIC[1], 0, 50, config={"seed": 0, "savi_checkpoint": "c/savi.pt"})
+    collected = load_runs([a, b, c])
+    methods = {(r.info.env_id, str(r.path)): r.info.method for r in collected.runs}
+    assert methods[(SPECIFIC[0], str(a))] == "sold [savi_checkpoint=a/savi.pt]"
+    assert methods[(SPECIFIC[0], str(b))] == "sold [savi_checkpoint=b/savi.pt]"
+    assert methods[(SPECIFIC[1], str(c))] == "sold"
+    assert sum("savi_checkpoint=" in n for n in collected.variants) == 2
+    # the same checkpoint twice is still a duplicate
+    d = make_run(tmp_path / "again", "sold", SPECIFIC[0], 0, 70, config={"seed": 0, "savi_checkpoint": "b/savi.pt"})
+    with pytest.raises(AggregationError, match="duplicate run"):
+        load_runs([b, d])
+
+
 def test_a_config_entry_added_later_at_its_old_behaviour_is_no_variant(tmp_path) -> None:
     """Runs from before ``loop.pretrain_frames`` / ``savi.slot_gradient`` behaved as 0 / "full"."""
     old = {"loop": {"seed_steps": 5}, "savi": {"num_slots": 7}}
@@ -278,7 +296,10 @@ def test_the_committed_results_aggregate(tmp_path: Path) -> None:
         load_runs([ROOT / "results"])
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     methods = summary["presets"]["small"]["methods"]
-    assert sum(m.startswith("sold [") for m in methods) == 2, methods
+    # two recipes of sold (results/sold_small_cpu, results/sold_cpu_recipe), and the second with another SAVi
+    # (results/sold_pixel_savi4245), which its checkpoint names
+    assert sum(m.startswith("sold [") for m in methods) == 3, methods
+    assert sum("[savi_checkpoint=" in m for m in methods) == 2, methods
 
 
 def test_presets_never_share_a_table(tmp_path: Path) -> None:
