@@ -146,7 +146,10 @@ PER_TASK_CHECKPOINTS = ("savi_checkpoint", "cnn_checkpoint")
 
 def _label_checkpoint_variants(runs: list[Run]) -> list[str]:
     """Runs that share ``run_key`` after ``label_variants`` and differ in a pre-trained checkpoint get it named
-    in their label (``method [savi_checkpoint=...]``); -> one note per run labelled."""
+    in their label (``method [savi_checkpoint=...]``); -> one note per run labelled. Checkpoints are told apart
+    by the path the run recorded. Another seed of the same method and task that collides with nothing would
+    keep the plain label and be pooled with the wrong variant, so that is refused: pass those runs' folders
+    separately, or label them by a config entry."""
     by_key: dict[tuple[str, str, str, int], list[Run]] = defaultdict(list)
     for run in runs:
         if not is_bound(run):
@@ -162,8 +165,25 @@ def _label_checkpoint_variants(runs: list[Run]) -> list[str]:
             for run in group:
                 preset = preset_of(run)
                 run.info.method = f"{run.info.method} [{name}={values[id(run)]}]"
-                notes.append(f"preset {preset}: {run.info.method} is {relative_path(run.path)}")
+                path = relative_path(run.path)
+                notes.append(f"preset {preset}: {run.info.method} is {path}: {name}={values[id(run)]}")
             break
+    cells: dict[tuple[str, str, str], list[Run]] = defaultdict(list)  # (preset, method, env) over seeds
+    for (preset, _, env_id, _), group in by_key.items():
+        for run in group:
+            method = run.info.method
+            if "_checkpoint=" in method:  # the label before this pass: the variant of label_variants
+                method = method.rsplit(" [", 1)[0]
+            cells[(preset, method, env_id)].append(run)
+    for (_, method, env_id), cell in sorted(cells.items()):
+        named = ["_checkpoint=" in run.info.method for run in cell]
+        if any(named) and not all(named):
+            plain = next(run for run, n in zip(cell, named, strict=True) if not n)
+            raise AggregationError(
+                f"{plain.path}: other seeds of {method!r} on {env_id} are told apart by their pre-trained "
+                "checkpoint and this one is not, so it would be pooled with one of them by chance; aggregate "
+                "the variants' folders separately"
+            )
     return notes
 
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
 
 from sold_agent.config import PretrainConfig, preset
 from sold_agent.data.offline import EpisodeDataset, to_float_images
-from sold_agent.train.checkpoint import load_checkpoint
+from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from sold_agent.train.foreground import background_frame, foreground_weights, weighted_mse
 from sold_agent.train.pretrain import PretrainRun, pretrain, train_step
 from sold_agent.world_model.savi.model import SAVi
@@ -71,8 +72,10 @@ def test_the_background_is_the_median_frame_and_leaves_out_what_moves(tiny_data)
     assert 0.0 < share < 0.3, share
     # the background itself weighs 1 everywhere
     assert foreground_weights(background, background, 1.0, 0.1).eq(1.0).all()
-    with pytest.raises(IndexError):
-        dataset.frames_at(torch.tensor([len(dataset)]).numpy(), torch.zeros(1, 1, dtype=torch.int64).numpy())
+    with pytest.raises(IndexError, match="episode indices"):
+        dataset.frames_at(np.array([len(dataset)]), np.zeros((1, 1), dtype=np.int64))
+    with pytest.raises(IndexError, match="frame indices"):
+        dataset.frames_at(np.array([0]), np.array([[-1]]))
 
 
 def test_a_step_with_s7_weighs_the_foreground_and_micro_batches_agree():
@@ -121,8 +124,18 @@ def test_pretraining_with_s7_records_its_background_and_resumes_exactly(tiny_dat
     pretrain(debug_run(tiny_data, parts, foreground_weight=4.0, steps=3))
     pretrain(debug_run(tiny_data, parts, foreground_weight=4.0, resume=True))
     assert_same_weights(state, load_checkpoint(parts / "checkpoints" / "latest.pt"))
+    # a resume reads the checkpoint's background rather than recomputing it
+    other_bg = tmp_path / "other-bg"
+    pretrain(debug_run(tiny_data, other_bg, foreground_weight=4.0, steps=3))
+    saved = load_checkpoint(other_bg / "checkpoints" / "latest.pt")
+    saved["extra"]["background"] = torch.full_like(saved["extra"]["background"], 0.5)
+    save_checkpoint(other_bg / "checkpoints" / "latest.pt", saved)
+    pretrain(debug_run(tiny_data, other_bg, foreground_weight=4.0, resume=True))
+    resumed = load_checkpoint(other_bg / "checkpoints" / "latest.pt")
+    assert resumed["step"] == 6 and resumed["extra"]["background"].eq(0.5).all()
+    assert any(not torch.equal(t, state["model"][k]) for k, t in resumed["model"].items())
     # a resume must keep the weight: the checkpoint's config pins it
-    with pytest.raises(Exception, match="foreground_weight"):
+    with pytest.raises(CheckpointError, match="foreground_weight"):
         pretrain(debug_run(tiny_data, parts, foreground_weight=2.0, resume=True, steps=9))
 
 

@@ -64,7 +64,14 @@ def test_a_checkpoint_from_before_the_new_settings_resumes(tiny_data, tmp_path):
     pretrain(debug_run(tiny_data, out, steps=2))
     path = out / "checkpoints" / "latest.pt"
     state = load_checkpoint(path)
-    for key in ("savi.slot_gradient", "pretrain.schedule"):  # what an older checkpoint lacks
+    # what older checkpoints lack (S4, the schedule, S5, S7)
+    for key in (
+        "savi.slot_gradient",
+        "pretrain.schedule",
+        "pretrain.mask_supervision",
+        "pretrain.foreground_weight",
+        "pretrain.foreground_tau",
+    ):
         del state["config"][key]
     save_checkpoint(path, state)
     pretrain(debug_run(tiny_data, out, steps=4, resume=True))

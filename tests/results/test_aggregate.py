@@ -259,6 +259,10 @@ def test_runs_of_one_task_and_seed_on_different_pretrained_checkpoints_are_varia
     d = make_run(tmp_path / "again", "sold", SPECIFIC[0], 0, 70, config={"seed": 0, "savi_checkpoint": "b/savi.pt"})
     with pytest.raises(AggregationError, match="duplicate run"):
         load_runs([b, d])
+    # a further seed that collides with nothing would be pooled with one variant by chance: refused
+    e = make_run(tmp_path / "seed1", "sold", SPECIFIC[0], 1, 70, config={"seed": 1, "savi_checkpoint": "b/savi.pt"})
+    with pytest.raises(AggregationError, match="pooled with one of them by chance"):
+        load_runs([a, b, e])
 
 
 def test_a_config_entry_added_later_at_its_old_behaviour_is_no_variant(tmp_path) -> None:

@@ -107,7 +107,10 @@ class EpisodeDataset:
         episodes = np.asarray(episodes, dtype=np.int64)
         if episodes.size and (episodes.min() < 0 or episodes.max() >= len(self)):
             raise IndexError(f"episode indices must lie in [0, {len(self)})")
-        return self._gather(self.shard_frames, episodes, np.asarray(steps))
+        steps = np.asarray(steps, dtype=np.int64)
+        if steps.size and (steps.min() < 0 or steps.max() >= self.episode_length):
+            raise IndexError(f"frame indices must lie in [0, {self.episode_length})")
+        return self._gather(self.shard_frames, episodes, steps)
 
     def check_window(self, seq_len: int) -> None:
         if seq_len > self.episode_length:
