@@ -6,35 +6,14 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
+from test_pretrain import assert_same_state, debug_run
 
 from sold_agent.config import PretrainConfig, preset
 from sold_agent.data.offline import EpisodeDataset, to_float_images
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from sold_agent.train.foreground import background_frame, foreground_weights, weighted_mse
-from sold_agent.train.pretrain import PretrainRun, pretrain, train_step
+from sold_agent.train.pretrain import pretrain, train_step
 from sold_agent.world_model.savi.model import SAVi
-
-
-def debug_run(data, out, **changes) -> PretrainRun:
-    settings = {
-        "steps": 6,
-        "preset": "debug",
-        "device": "cpu",
-        "tensorboard": False,
-        "checkpoint_every": 3,
-        "eval_every": 3,
-        "image_every": 3,
-        "val_episodes": 2,
-        "progress": False,
-    }
-    return PretrainRun(data=data, out=out, **{**settings, **changes})
-
-
-def assert_same_weights(a: dict, b: dict) -> None:
-    assert a["step"] == b["step"]
-    for name, tensor in a["model"].items():
-        assert torch.equal(tensor, b["model"][name]), name
-    assert torch.equal(a["rng"]["generator"], b["rng"]["generator"])
 
 
 def test_weights_by_hand():
@@ -70,6 +49,11 @@ def test_the_background_is_the_median_frame_and_leaves_out_what_moves(tiny_data)
     # the scene is mostly static: most pixels are background, and what differs is a small part of a frame
     share = weights.mean().item()
     assert 0.0 < share < 0.3, share
+    # by segment (ids of envs.md: 1 table, 3+ the spheres, which move between episodes): the table is
+    # background, the spheres are foreground
+    segmentation = dataset.segmentation.unsqueeze(2)  # (E, L, 1, H, W)
+    assert weights[segmentation == 1].mean().item() < 0.05
+    assert weights[segmentation >= 3].mean().item() > 0.8
     # the background itself weighs 1 everywhere
     assert foreground_weights(background, background, 1.0, 0.1).eq(1.0).all()
     with pytest.raises(IndexError, match="episode indices"):
@@ -123,7 +107,7 @@ def test_pretraining_with_s7_records_its_background_and_resumes_exactly(tiny_dat
     parts = tmp_path / "parts"
     pretrain(debug_run(tiny_data, parts, foreground_weight=4.0, steps=3))
     pretrain(debug_run(tiny_data, parts, foreground_weight=4.0, resume=True))
-    assert_same_weights(state, load_checkpoint(parts / "checkpoints" / "latest.pt"))
+    assert_same_state(state, load_checkpoint(parts / "checkpoints" / "latest.pt"))
     # a resume reads the checkpoint's background rather than recomputing it
     other_bg = tmp_path / "other-bg"
     pretrain(debug_run(tiny_data, other_bg, foreground_weight=4.0, steps=3))
