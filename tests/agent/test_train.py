@@ -574,6 +574,61 @@ def test_r12_seed_episodes_play_random_scripted_and_mixed_in_turn(tmp_path):
     np.testing.assert_array_equal(np.asarray(actions[1:26]), expected)  # row 0: the first frame's zero action
 
 
+def test_r13_oracle_episodes_by_index_by_hand():
+    from sold_agent.data.collect import oracle_episode_kind
+
+    kinds = [oracle_episode_kind(k, 3) for k in range(12)]
+    assert kinds == [None, None, "scripted", None, None, "mixed", None, None, "scripted", None, None, "mixed"]
+    assert {oracle_episode_kind(k, 0) for k in range(10)} == {None}
+    with pytest.raises(ValueError, match="every must be >= 0"):
+        oracle_episode_kind(0, -2)
+
+
+def test_r13_the_oracle_plays_every_nth_episode_after_the_seeds_and_resumes_exactly(tmp_path):
+    """R13 (--scripted-every 2): after the seed steps, episodes 3, 5, 7, ... are the oracle's, mixed and
+    scripted in turn (3: mixed, 5: scripted); the seed episodes and the actor's stay as without R13. A run
+    split by --resume plays the same episodes as one straight run."""
+    from sold_envs.protocol import read_run
+
+    out = tmp_path / "r13"
+    train(run(out, None, autoencoder="state", steps=200, seed_steps=50, scripted_every=2))
+    assert read_run(out).info.config["loop"]["scripted_every"] == 2
+    episodes = records(out, "episodes.jsonl")
+    assert len(episodes) == 8  # 25 agent steps each
+    scripted, actor = episodes[5], [episodes[k] for k in (2, 4, 6)]
+    assert scripted["success_final"] and scripted["return"] > 30.0  # the oracle: ~47.6 on Reach
+    assert all(e["return"] < scripted["return"] / 3 for e in actor)
+    # the seed episodes (random, k = 0, 1) are those of a run without R13: the same seeded stream
+    plain = tmp_path / "plain"
+    train(run(plain, None, autoencoder="state", steps=50, seed_steps=50))
+    assert records(plain, "episodes.jsonl") == episodes[:2]
+    # split at step 100 and resumed: the same episodes as straight through
+    split = tmp_path / "split"
+    train(run(split, None, autoencoder="state", steps=100, seed_steps=50, scripted_every=2))
+    train(run(split, None, autoencoder="state", steps=200, seed_steps=50, scripted_every=2, resume=True))
+    assert records(split, "episodes.jsonl") == episodes
+
+
+def test_r13_flag_is_checked_and_a_checkpoint_from_before_resumes(tmp_path):
+    from sold_agent.train.loop import OnlineLoop, _legacy_config
+
+    for bad in (1, -1):
+        with pytest.raises(ValueError, match="--scripted-every must be 0"):
+            train(run(tmp_path / f"bad{bad}", None, autoencoder="state", scripted_every=bad))
+    assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["scripted_every"] == 0
+    out = tmp_path / "old"
+    train(run(out, None, autoencoder="state", steps=25))
+    path = out / "checkpoints" / "latest.pt"
+    state = {k: v for k, v in load_checkpoint(path).items() if k != "format"}
+    state["config"]["loop"].pop("scripted_every")
+    save_checkpoint(path, state)
+    loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
+    loop.close()
+    assert loop.step == 25
+    with pytest.raises(CheckpointError, match=r"different configuration \(\['loop'\]\)"):
+        OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, scripted_every=3))
+
+
 def test_r12_flags_are_checked_and_a_checkpoint_from_before_resumes(tmp_path):
     from sold_agent.train.loop import OnlineLoop, _legacy_config
 

@@ -277,6 +277,10 @@ class LoopConfig:
     # episode index a third each of random, scripted-oracle and per-step mixed episodes (S3's kinds, from
     # the env's oracle), so that the reward model sees the target reached and the goal achieved
     seed_policy: str = "random"
+    # R13 (ours, off in every preset): after the seed steps, every N-th episode (episode index k with
+    # k % N == N - 1) is played by the env's oracle, scripted and mixed in turn, so that on-target and goal
+    # states keep entering the replay while the actor learns (0: never, paper)
+    scripted_every: int = 0
     train_every: int = 25  # agent steps between update rounds
     updates: int = 2  # updates per round
     eval_every: int = 1_500  # agent steps, evaluated at the next episode boundary, including step 0

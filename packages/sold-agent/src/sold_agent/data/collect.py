@@ -50,6 +50,17 @@ def episode_kind(policy: str, index: int) -> str:
     return "random" if policy == "random" else KINDS[index % 3]
 
 
+def oracle_episode_kind(index: int, every: int) -> str | None:
+    """R13: 'scripted' or 'mixed', in turn, for the run's episode ``index`` (0-based, seed episodes counted)
+    where ``index % every == every - 1``, else None (the actor plays it); ``every`` = 0 (off): always None.
+    The caller applies it to episodes that start after the seed steps only."""
+    if every < 0:
+        raise ValueError(f"every must be >= 0, got {every}")
+    if every == 0 or index % every != every - 1:
+        return None
+    return ("scripted", "mixed")[(index // every) % 2]
+
+
 def scripted_action(
     kind: str, oracle: Any, info: dict[str, Any], rng: np.random.Generator, low: np.ndarray, high: np.ndarray
 ) -> np.ndarray | None:

@@ -165,6 +165,7 @@ LEGACY_DEFAULTS = {
     "pretrain.foreground_tau": 0.1,
     "loop.pretrain_frames": 0,  # train runs: pre-training data was counted in episodes only
     "loop.seed_policy": "random",  # train runs: seed steps were random before R12
+    "loop.scripted_every": 0,  # train runs: no oracle episodes after the seeds before R13
 }
 
 

@@ -30,7 +30,7 @@ from tqdm import tqdm
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
 from sold_agent.config import PRETRAIN_EPISODE_FRAMES, preset, resolve_device, to_dict
-from sold_agent.data.collect import episode_kind, scripted_action
+from sold_agent.data.collect import episode_kind, oracle_episode_kind, scripted_action
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
@@ -182,7 +182,8 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
 
 
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
-    """The preset with --seed-policy and --seed-steps (R12) and --num-slots (S6) applied where given, checked."""
+    """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13) and --num-slots (S6) applied
+    where given, checked."""
     import dataclasses
 
     from sold_agent.data.collect import POLICIES
@@ -196,6 +197,13 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
         if run.seed_steps < 0:
             raise ValueError(f"--seed-steps must be >= 0, got {run.seed_steps}")
         loop = dataclasses.replace(loop, seed_steps=run.seed_steps)
+    if run.scripted_every is not None:
+        if run.scripted_every < 0 or run.scripted_every == 1:
+            raise ValueError(
+                "--scripted-every must be 0 (off) or >= 2 (1 would leave the actor no episode), "
+                f"got {run.scripted_every}"
+            )
+        loop = dataclasses.replace(loop, scripted_every=run.scripted_every)
     savi = chosen.savi
     if run.num_slots is not None:
         if run.autoencoder != "savi":
@@ -260,15 +268,17 @@ class OnlineLoop:
         torch.manual_seed(run.seed)
         self.agent = agent = SOLDAgent(chosen, action_dim, device)
         agent.attach_env(self.env)  # state slots: refuses envs without a scene state (DMC, Meta-World)
-        # R12: the env's oracle for the scripted and mixed seed episodes (raises for envs without one)
+        # R12 / R13: the env's oracle for the scripted and mixed episodes (raises for envs without one)
         self.oracle = None
-        if self.loop.seed_policy != "random":
+        if self.loop.seed_policy != "random" or self.loop.scripted_every:
+            flag = f"--seed-policy {self.loop.seed_policy}" if self.loop.seed_policy != "random" else "--scripted-every"
             try:
                 self.oracle = envs.scripted_policy(self.env)
             except ValueError as error:
-                raise ValueError(f"--seed-policy {self.loop.seed_policy} needs the env's oracle: {error}") from error
+                raise ValueError(f"{flag} needs the env's oracle: {error}") from error
         self.info: dict[str, Any] = {}
         self.seed_kind = "random"  # what plays the current episode's seed steps
+        self.oracle_kind: str | None = None  # R13: 'scripted' or 'mixed' where the oracle plays this episode
         self.config = _config(run, chosen)
         self.repeat = int(self.env.unwrapped.action_repeat)
         pretrain_env_steps = 0  # where the checkpoint does not record its data (older ones): unknown, 0
@@ -352,9 +362,14 @@ class OnlineLoop:
         obs, info = self.recorder.reset(seed=self.run.seed if self.first_reset else None)
         self.first_reset, self.need_reset = False, False
         self.info = info
-        if self.oracle is not None and self.step < self.loop.seed_steps:
+        # R13: an episode that starts after the seed steps is the oracle's when its index says so
+        after_seeds = self.step >= self.loop.seed_steps
+        index = self.recorder.episodes
+        self.oracle_kind = oracle_episode_kind(index, self.loop.scripted_every) if after_seeds else None
+        if self.oracle is not None and not after_seeds:
             # R12: seed episode k (every seed episode has the env's full length) is of kind k mod 3
             self.seed_kind = episode_kind(self.loop.seed_policy, self.step // int(self.env.unwrapped.max_episode_steps))
+        if self.oracle is not None and (not after_seeds or self.oracle_kind is not None):
             self.oracle.reset()
         self.episode = self.agent.observe(EpisodeState(), obs, True, info)
         zeros = np.zeros(self.replay.arrays["action"].shape[1], np.float32)
@@ -362,16 +377,19 @@ class OnlineLoop:
 
     def collect(self) -> None:
         """One agent step: during the seed steps a random action (or, with R12, the oracle's in scripted and
-        mixed seed episodes), then the actor's sample; into the replay."""
-        if self.step < self.loop.seed_steps:
+        mixed seed episodes), then the actor's sample (or, with R13, the oracle's in its episodes, a uniform
+        action where a mixed one draws none); into the replay."""
+        # R13's oracle episodes, else the seed steps (R12's kinds where the oracle exists), else the actor
+        kind = self.oracle_kind or (self.seed_kind if self.step < self.loop.seed_steps else None)
+        if kind is None:
+            action = self.agent.act(self.episode, "train")
+        else:
             space = self.env.action_space
             action = None
-            if self.oracle is not None:  # R12: the oracle's action in scripted and mixed seed episodes
-                action = scripted_action(self.seed_kind, self.oracle, self.info, self.rng, space.low, space.high)
+            if self.oracle is not None:  # the oracle's action in scripted and mixed episodes
+                action = scripted_action(kind, self.oracle, self.info, self.rng, space.low, space.high)
             if action is None:
                 action = self.rng.uniform(space.low, space.high).astype(np.float32)
-        else:
-            action = self.agent.act(self.episode, "train")
         obs, reward, terminated, truncated, info = self.recorder.step(action)
         self.info = info
         self.step += 1

@@ -56,6 +56,9 @@ class TrainRun:
     random, scripted-oracle and per-step mixed seed episodes (the eight SOLD tasks; a deviation from the paper)"""
     seed_steps: int | None = None
     """agent steps before the first update, played by --seed-policy (default: the preset's, 250)"""
+    scripted_every: int | None = None
+    """R13: after the seed steps, every N-th episode is the env's oracle, scripted and mixed in turn (default:
+    the preset's, 0 = never; the eight SOLD tasks; a deviation from the paper)"""
     num_slots: int | None = None
     """S6: SAVi's slot count (default: the preset's, 7); a --savi checkpoint must have the same"""
     replay_on_disk: bool = False
