@@ -96,7 +96,12 @@ def _flat(config: dict, prefix: str = "") -> dict[str, str]:
 # Config entries sold-agent added later, with the value that runs written before them behaved as (its
 # train.checkpoint.LEGACY_DEFAULTS and train.loop._legacy_config): a run without the entry is not a variant of
 # one that has it at this value. Filled in only where the run's config has that section at all.
-ADDED_LATER = {"loop.pretrain_frames": "0", "savi.slot_gradient": '"full"', "loop.seed_policy": '"random"'}
+ADDED_LATER = {
+    "loop.pretrain_frames": "0",
+    "savi.slot_gradient": '"full"',
+    "loop.seed_policy": '"random"',
+    "loop.scripted_every": "0",
+}
 
 
 def _with_legacy_defaults(flat: dict[str, str]) -> dict[str, str]:

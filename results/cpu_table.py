@@ -11,7 +11,8 @@ score over its last in-training evaluations (``results.stats.final_value``), mar
 are 100-episode evaluations themselves. Several runs of one method and task are listed in one cell, in the
 order of their folders, and each has a row in the list of runs below the table. Variants of a method (runs
 whose configs differ, labelled by ``results.collect.label_variants``) share its column; the list of runs keeps
-their labels, and a cell of a run with R12's scripted seed episodes is marked ``†``. Never paper-scale: the
+their labels, and a cell of a run with R12's scripted seed episodes is marked ``†``, one with R13's oracle episodes
+after the seeds ``‡``. Never paper-scale: the
 caption says so and names the preset, steps, wall time and hardware of every run.
 """
 
@@ -40,6 +41,7 @@ FIVE_TASKS = {
 METHOD_ORDER = ("random", "sold-state", "sold", "sold-mask-supervised", "scripted-oracle")
 ESTIMATE = "*"  # a cell from the in-training evaluations, not a 100-episode `evaluate`
 SCRIPTED_SEEDS = "†"  # a run whose seed episodes mixed in the env's scripted oracle (sold-agent's R12)
+ORACLE_EPISODES = "‡"  # a run whose training episodes after the seeds mixed in the oracle (sold-agent's R13)
 
 
 def scripted_seeds(run: Run) -> bool:
@@ -47,6 +49,13 @@ def scripted_seeds(run: Run) -> bool:
     than 'random'; runs from before R12 record none and were random)."""
     loop = (run.info.config or {}).get("loop") or {}
     return loop.get("seed_policy", "random") != "random"
+
+
+def oracle_every(run: Run) -> int:
+    """R13: every how many episodes the env's oracle played one after the seed steps (``loop.scripted_every``;
+    0: never, as in every run from before R13)."""
+    loop = (run.info.config or {}).get("loop") or {}
+    return int(loop.get("scripted_every", 0) or 0)
 
 
 @dataclass
@@ -63,6 +72,7 @@ class Score:
         if self.success is None:
             return "no score"
         marks = ("" if self.from_evaluate else ESTIMATE) + (SCRIPTED_SEEDS if scripted_seeds(self.run) else "")
+        marks += ORACLE_EPISODES if oracle_every(self.run) else ""
         return f"{self.success:.0f}" + marks
 
 
@@ -115,16 +125,25 @@ def agent_steps(run: Run) -> int:
     return run.info.budget_env_steps // max(run.info.action_repeat, 1)
 
 
+def _ordinal(n: int) -> str:
+    """2 -> '2nd', 3 -> '3rd', 11 -> '11th', 21 -> '21st'."""
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
+
+
 def seed_episodes(run: Run) -> str:
-    """What played a sold-agent run's seed steps: 'random', or 'R12 thirds, N steps'; '–' for the bounds and
-    for runs of other programs (their configs have no sold-agent ``loop`` section)."""
+    """What played a sold-agent run's seed steps: 'random', or 'R12 thirds, N steps', followed by '; R13 every
+    Nth episode after' where the oracle played on (R13); '–' for the bounds and for runs of other programs
+    (their configs have no sold-agent ``loop`` section)."""
     loop = (run.info.config or {}).get("loop")
     if run.info.budget_env_steps == 0 or not isinstance(loop, dict):
         return "–"
+    every = oracle_every(run)
+    after = f"; R13 every {_ordinal(every)} episode after" if every else ""
     if not scripted_seeds(run):
-        return "random"
+        return "random" + after
     steps = loop.get("seed_steps")
-    return f"R12 {loop['seed_policy']}" + (f", {steps:,} steps" if steps is not None else "")
+    return f"R12 {loop['seed_policy']}" + (f", {steps:,} steps" if steps is not None else "") + after
 
 
 def base_method(run: Run) -> str:
@@ -162,7 +181,9 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         "checkpoint, the run's last in-training evaluations instead. "
         "`random` and `scripted-oracle` are the untrained bounds (100 episodes each). –: not run. "
         f"{SCRIPTED_SEEDS}: the run's seed episodes mixed in the scripted oracle (sold-agent's R12, a deviation "
-        "from the paper's random seed steps). Several runs in one cell are in the order of the runs below.",
+        f"from the paper's random seed steps). {ORACLE_EPISODES}: the oracle also played every Nth training "
+        "episode after the seeds (sold-agent's R13, a deviation from the paper). "
+        "Several runs in one cell are in the order of the runs below.",
         "",
         "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",
         "|---|" + "---:|" * len(methods),

@@ -266,9 +266,13 @@ def test_runs_of_one_task_and_seed_on_different_pretrained_checkpoints_are_varia
 
 
 def test_a_config_entry_added_later_at_its_old_behaviour_is_no_variant(tmp_path) -> None:
-    """Runs from before ``loop.pretrain_frames`` / ``savi.slot_gradient`` behaved as 0 / "full"."""
+    """Runs from before ``loop.pretrain_frames`` / ``savi.slot_gradient`` / ``loop.scripted_every`` (R13)
+    behaved as 0 / "full" / 0."""
     old = {"loop": {"seed_steps": 5}, "savi": {"num_slots": 7}}
-    new = {"loop": {"seed_steps": 5, "pretrain_frames": 0}, "savi": {"num_slots": 7, "slot_gradient": "full"}}
+    new = {
+        "loop": {"seed_steps": 5, "pretrain_frames": 0, "scripted_every": 0},
+        "savi": {"num_slots": 7, "slot_gradient": "full"},
+    }
     other = {"loop": {"seed_steps": 5, "pretrain_frames": 0}, "savi": {"num_slots": 7, "slot_gradient": "last"}}
     a = make_run(tmp_path / "old", "sold-state", SPECIFIC[0], 0, 10, config=old)
     b = make_run(tmp_path / "new", "sold-state", SPECIFIC[1], 0, 90, config=new)

@@ -36,6 +36,8 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     _evaluate(make_run(runs, "dreamerv3", reach, 0, 5.0, budget=30_000, every=10_000, config={"algo": {}}), 2)
     r12 = {"loop": {"seed_policy": "thirds", "seed_steps": 1500}}  # seed episodes with the oracle: marked
     _evaluate(make_run(runs, "sold-state", groups, 0, 10.0, budget=30_000, every=10_000, config=r12), 61)
+    r13 = {"loop": {"seed_policy": "thirds", "seed_steps": 3000, "scripted_every": 3}}  # oracle episodes after
+    _evaluate(make_run(runs, "sold-state", push, 1, 10.0, budget=30_000, every=10_000, config=r13), 12)
     out = tmp_path / "table"
     assert main([str(runs), "--out", str(out)]) == 0
     markdown = out.with_suffix(".md").read_text()
@@ -44,14 +46,17 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     assert header == "| Task | `random` | `sold-state` | `scripted-oracle` | `dreamerv3` |"
     rows = {line.split(" | ")[0][2:]: line for line in markdown.splitlines() if line.startswith("| ")}
     assert rows["Reach-Specific"] == "| Reach-Specific | 1 | 73 | 100 | 2 |"
-    assert rows["Push-Specific"] == "| Push-Specific | – | 20* | – | – |"
+    assert rows["Push-Specific"] == "| Push-Specific | – | 20* / 12†‡ | – | – |"
     assert rows["Reach-Distinct"] == "| Reach-Distinct | – | 30* | – | – |"
     assert rows["Reach-Distinct-Groups"] == "| Reach-Distinct-Groups | – | 61† | – | – |"
     assert "†: the run's seed episodes mixed in the scripted oracle" in markdown
+    assert "‡: the oracle also played every Nth training episode after the seeds" in markdown
     table = list(csv.DictReader(open(out.with_suffix(".csv"))))
     evaluated_row = next(r for r in table if r["method"] == "sold-state" and r["env_id"] == reach)
     assert evaluated_row["episodes"] == "100" and evaluated_row["from_evaluate"] == "True"
     assert evaluated_row["agent_steps"] == "15000" and evaluated_row["seed_episodes"] == "random"
+    r13_row = next(r for r in table if r["env_id"] == push and r["seed"] == "1")
+    assert r13_row["seed_episodes"] == "R12 thirds, 3,000 steps; R13 every 3rd episode after"
     r12_row = next(r for r in table if r["env_id"] == groups)
     assert r12_row["seed_episodes"] == "R12 thirds, 1,500 steps" and r12_row["success"] == "61.0"
     # a variant of sold-state (its config differs) shares the column and keeps its label in the runs list
@@ -60,6 +65,24 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     bound_row = next(r for r in table if r["method"] == "random")
     other_program = next(r for r in table if r["method"] == "dreamerv3")  # no sold-agent loop in its config
     assert bound_row["seed_episodes"] == "–" and other_program["seed_episodes"] == "–"
+
+
+def test_ordinals_by_hand():
+    from results.cpu_table import _ordinal
+
+    assert [_ordinal(n) for n in (1, 2, 3, 4, 11, 12, 13, 21, 22, 103, 111)] == [
+        "1st",
+        "2nd",
+        "3rd",
+        "4th",
+        "11th",
+        "12th",
+        "13th",
+        "21st",
+        "22nd",
+        "103rd",
+        "111th",
+    ]
 
 
 def test_no_run_on_the_five_tasks_is_an_error(tmp_path, capsys):
