@@ -586,7 +586,7 @@ def test_r13_oracle_episodes_by_index_by_hand():
 
 def test_r13_the_oracle_plays_every_nth_episode_after_the_seeds_and_resumes_exactly(tmp_path):
     """R13 (--scripted-every 2): after the seed steps, episodes 3, 5, 7, ... are the oracle's, mixed and
-    scripted in turn (3: mixed, 5: scripted); the seed episodes and the actor's stay as without R13. A run
+    scripted in turn (3: mixed, 5: scripted, 7: mixed); the seed episodes and the actor's stay as without R13. A run
     split by --resume plays the same episodes as one straight run."""
     from sold_envs.protocol import read_run
 
@@ -607,6 +607,18 @@ def test_r13_the_oracle_plays_every_nth_episode_after_the_seeds_and_resumes_exac
     train(run(split, None, autoencoder="state", steps=100, seed_steps=50, scripted_every=2))
     train(run(split, None, autoencoder="state", steps=200, seed_steps=50, scripted_every=2, resume=True))
     assert records(split, "episodes.jsonl") == episodes
+    # results/episode_kinds.py tells the episodes apart by the same rules: the oracle's success is its own
+    from results.episode_kinds import summary
+
+    rows = {row["kind"]: row for row in summary(out, per=8)}
+    assert {k: r["n"] for k, r in rows.items()} == {
+        "seed random": 2,
+        "actor": 3,
+        "oracle mixed": 2,
+        "oracle scripted": 1,
+    }
+    assert rows["oracle scripted"]["success_final"] == 100.0 and rows["oracle scripted"]["return"] == scripted["return"]
+    assert rows["actor"]["return"] == pytest.approx(sum(episodes[k]["return"] for k in (2, 4, 6)) / 3)
 
 
 def test_r13_flag_is_checked_and_a_checkpoint_from_before_resumes(tmp_path):
