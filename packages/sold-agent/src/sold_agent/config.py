@@ -101,7 +101,10 @@ class PretrainConfig:
     schedule_steps: int = 400_000  # cosine annealing reaches 0 here (paper)
     # after the warm-up: 'cosine' to 0 at schedule_steps (paper), or 'constant' at lr for as long as the run
     # goes on (ours: a pre-training that is resumed session after session without choosing its end first)
-    schedule: Literal["cosine", "constant"] = "cosine"
+    schedule: Literal["cosine", "constant", "decay"] = "cosine"
+    # S8 (ours, off in every preset): with schedule 'decay', constant at lr up to this step, then cosine to 0
+    # at schedule_steps: the tail of a constant-rate run, branched from one of its checkpoints
+    decay_start: int = 0
     grad_clip: float = 0.05  # global norm (paper)
     log_every: int = 50
     eval_every: int = 2_000
@@ -154,8 +157,15 @@ class PretrainConfig:
                 f"foreground_weight must be >= 0 and foreground_tau > 0, got {self.foreground_weight} and "
                 f"{self.foreground_tau}"
             )
-        if self.schedule not in ("cosine", "constant"):
-            raise ValueError(f"schedule must be 'cosine' or 'constant', got {self.schedule!r}")
+        if self.schedule not in ("cosine", "constant", "decay"):
+            raise ValueError(f"schedule must be 'cosine', 'constant' or 'decay', got {self.schedule!r}")
+        if self.schedule == "decay" and not self.warmup_steps <= self.decay_start < self.schedule_steps:
+            raise ValueError(
+                f"the decay schedule needs warmup_steps <= decay_start < schedule_steps, got {self.warmup_steps}, "
+                f"{self.decay_start} and {self.schedule_steps}"
+            )
+        if self.schedule != "decay" and self.decay_start:
+            raise ValueError(f"decay_start is the 'decay' schedule's; schedule {self.schedule!r} has none")
         if self.curriculum:
             starts = [int(stage[0]) for stage in self.curriculum]
             if (

@@ -163,6 +163,7 @@ LEGACY_DEFAULTS = {
     "pretrain.mask_supervision": 0.0,
     "pretrain.foreground_weight": 0.0,  # S7
     "pretrain.foreground_tau": 0.1,
+    "pretrain.decay_start": 0,  # S8
     "loop.pretrain_frames": 0,  # train runs: pre-training data was counted in episodes only
     "loop.seed_policy": "random",  # train runs: seed steps were random before R12
     "loop.scripted_every": 0,  # train runs: no oracle episodes after the seeds before R13

@@ -22,6 +22,7 @@ import math
 import os
 import platform
 import random
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -39,6 +40,7 @@ from sold_agent.data.offline import EpisodeDataset, to_float_images
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog, cut_metrics
 from sold_agent.train.checkpoint import (
+    LEGACY_DEFAULTS,
     CheckpointError,
     check_compatible,
     checkpoint_exists,
@@ -99,8 +101,15 @@ class PretrainRun:
     image_every: int | None = None
     checkpoint_every: int | None = None
     log_every: int | None = None
-    schedule: Literal["cosine", "constant"] | None = None
-    """after the warm-up: 'cosine' to 0 at --schedule-steps (the presets), or 'constant' (a run that goes on)"""
+    schedule: Literal["cosine", "constant", "decay"] | None = None
+    """after the warm-up: 'cosine' to 0 at --schedule-steps (the presets), 'constant' (a run that goes on), or
+    'decay' (S8): constant up to --decay-start, then cosine to 0 at --schedule-steps"""
+    decay_start: int | None = None
+    """S8: the step where the 'decay' schedule leaves the constant rate"""
+    branch_from: Path | None = None
+    """S8: start this new run from another run's pre-training checkpoint (weights, optimiser, RNG, step, CPU and
+    frame counts, and its metrics up to that step), with a schedule that may differ from the checkpoint's only
+    after its step (a decay tail); everything else must match"""
     slot_gradient: Literal["full", "last", "straight_through"] | None = None
     """S4: gradients through every slot-attention iteration ('full', the presets), the last only ('last',
     implicit differentiation), or the last with a straight-through path to its initial slots (BO-QSA)"""
@@ -171,6 +180,35 @@ class PretrainRun:
 def _model_config(target: PretrainTarget, train: PretrainConfig) -> dict[str, Any]:
     flat = {**target.model_config(), **{f"pretrain.{k}": v for k, v in to_dict(train).items()}}
     return json.loads(json.dumps(flat))  # tuples -> lists, as they come back from a checkpoint
+
+
+# S8: what a branch (--branch-from) may set apart from its checkpoint's config: the schedule after its step
+BRANCHABLE = ("pretrain.schedule", "pretrain.schedule_steps", "pretrain.decay_start")
+
+
+def branch_config(state: dict[str, Any], config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` with the schedule entries (BRANCHABLE) taken from the checkpoint ``state``: what a branch
+    must match, checked by ``check_compatible``; its schedule is checked by ``check_branch_schedule``."""
+    saved = state.get("config", {})
+    return {**config, **{key: saved.get(key, LEGACY_DEFAULTS.get(key)) for key in BRANCHABLE}}
+
+
+def check_branch_schedule(state: dict[str, Any], config: dict[str, Any], source: Path) -> None:
+    """Refuse a branch whose schedule gives another learning rate than the checkpoint's at a step before the
+    checkpoint's: the branch must continue the same run, only its tail may differ."""
+    saved = state.get("config", {})
+
+    def rate(flat: dict[str, Any], step: int) -> float:
+        get = lambda key: flat.get(f"pretrain.{key}", LEGACY_DEFAULTS.get(f"pretrain.{key}"))  # noqa: E731
+        return lr_at(step, get("lr"), get("warmup_steps"), get("schedule_steps"), get("schedule"), get("decay_start"))
+
+    for step in range(int(state["step"])):
+        if rate(saved, step) != rate(config, step):
+            raise CheckpointError(
+                f"--branch-from {source}: this run's learning rate differs from the checkpoint's at step {step}, "
+                f"before its step {state['step']}; a branch may change the schedule only after the checkpoint "
+                f"(e.g. --schedule decay --decay-start {state['step']} or later)"
+            )
 
 
 def hardware() -> dict[str, Any]:
@@ -309,8 +347,35 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     if supervised:  # too few slots for the segments: refused before the run folder is made
         for shard in val_set.shard_segmentation or []:  # shard by shard: memory-mapped, never all in RAM
             check_slots(torch.as_tensor(np.array(shard)), savi_config.num_slots)
-    out = _prepare_run_dir(run)
     model_config = _model_config(target, train_config)
+    # the checkpoint to continue (--resume) or branch from (S8, --branch-from), checked before the run
+    # folder is made, so that a refused branch leaves nothing behind
+    state: dict[str, Any] = {}
+    if run.resume and run.branch_from is not None:
+        raise ValueError("--branch-from starts a new run from a checkpoint, --resume continues one: pass one of them")
+    if run.resume or run.branch_from is not None:
+        source = Path(run.out) / "checkpoints" / "latest.pt" if run.resume else Path(run.branch_from)
+        if not checkpoint_exists(source):
+            if run.resume:
+                raise CheckpointError(f"--resume: {run.out} has no checkpoints/latest.pt to continue from")
+            raise CheckpointError(f"--branch-from: {source} is not a checkpoint to start from")
+        state = load_checkpoint(source, map_location=device)
+        if state.get("kind") == "pretrain" and autoencoder_of(state) != target.name:
+            raise CheckpointError(
+                f"{source} pre-trains the {LABELS[autoencoder_of(state)]}; "
+                f"{'resume' if run.resume else 'branch from'} it with --autoencoder "
+                f"{autoencoder_of(state)} (this run: --autoencoder {target.name})"
+            )
+        if run.resume:
+            check_compatible(state, "pretrain", run.preset, model_config, source)
+        else:
+            check_compatible(state, "pretrain", run.preset, branch_config(state, model_config), source)
+            check_branch_schedule(state, model_config, source)
+            if int(state["step"]) >= run.steps:
+                raise ValueError(
+                    f"--branch-from: the checkpoint is at step {state['step']}; --steps {run.steps} adds none"
+                )
+    out = _prepare_run_dir(run)
 
     random.seed(run.seed)
     np.random.seed(run.seed)  # noqa: NPY002 (the legacy global state, for code that still uses it)
@@ -322,14 +387,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     # process CPU seconds (all of it, and the part spent on evaluations and probes) and frames sampled in the
     # earlier segments of this run
     cpu_before, eval_cpu, frames_before = 0.0, 0.0, 0
-    if run.resume:
-        state = load_checkpoint(out / "checkpoints" / "latest.pt", map_location=device)
-        if state.get("kind") == "pretrain" and autoencoder_of(state) != target.name:
-            raise CheckpointError(
-                f"{out} pre-trains the {LABELS[autoencoder_of(state)]}; resume it with --autoencoder "
-                f"{autoencoder_of(state)} (this run: --autoencoder {target.name})"
-            )
-        check_compatible(state, "pretrain", run.preset, model_config, out / "checkpoints" / "latest.pt")
+    if state:
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         restore_rng(state["rng"], generator)
@@ -339,12 +397,23 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         frames_before = int(state["extra"].get("frames_seen", frames_up_to(train_config, start)))
         if start >= run.steps:
             print(f"{out}: already at step {start} >= --steps {run.steps}; nothing to do")
+        if run.branch_from is not None:  # S8: the source run's metrics up to the branch point (cut below)
+            metrics = Path(run.branch_from).parent.parent / "metrics.jsonl"
+            if metrics.is_file():
+                shutil.copyfile(metrics, out / "metrics.jsonl")
+            else:
+                print(f"warning: {metrics} not found; the branch's metrics start at step {start}", file=sys.stderr)
         dropped = cut_metrics(out, start)  # what the interrupted segment logged after its last checkpoint
         if dropped:
             print(f"{out}: dropped {dropped} metrics records after step {start}, the checkpoint resumed from")
+    branched = state.get("extra", {}).get("branched_from")  # a branch's resume keeps where it came from
+    if run.branch_from is not None:
+        from sold_envs.protocol import relative_path
+
+        branched = {"checkpoint": relative_path(Path(run.branch_from)), "step": start}
     foreground = None
     if train_config.foreground_weight > 0:  # S7: the background, kept in the checkpoint for an exact resume
-        background = state["extra"].get("background") if run.resume else None
+        background = state["extra"].get("background") if state else None
         if background is None:
             background = background_frame(train_set)
         foreground = (background.to(device), train_config.foreground_weight, train_config.foreground_tau)
@@ -362,6 +431,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         "device": str(device),
         "hardware": hardware(),
         "parameters": sum(p.numel() for p in model.parameters()),
+        **({"branched_from": branched} if branched else {}),
     }
     (out / "config.json").write_text(json.dumps(resolved, indent=2) + "\n")
 
@@ -407,7 +477,12 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         for step in range(start, run.steps):
             tick = time.perf_counter()
             lr = lr_at(
-                step, train_config.lr, train_config.warmup_steps, train_config.schedule_steps, train_config.schedule
+                step,
+                train_config.lr,
+                train_config.warmup_steps,
+                train_config.schedule_steps,
+                train_config.schedule,
+                train_config.decay_start,
             )
             for group in optimizer.param_groups:
                 group["lr"] = lr
@@ -491,6 +566,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
                         "eval_cpu_seconds": eval_cpu,
                         "frames_seen": frames_seen,
                         **({"background": foreground[0].cpu()} if foreground is not None else {}),
+                        **({"branched_from": branched} if branched else {}),
                     },
                 }
                 if done % train_config.checkpoint_every == 0 or final:

@@ -1,0 +1,121 @@
+"""S8: the 'decay' schedule (constant, then cosine to 0) by hand, and a pre-training branched from another
+run's checkpoint (--branch-from) with that tail: it continues the same run exactly, and is refused where it
+would not."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import pytest
+from test_pretrain import assert_same_state, debug_run
+
+from sold_agent.config import PretrainConfig
+from sold_agent.train.checkpoint import CheckpointError, load_checkpoint
+from sold_agent.train.pretrain import pretrain
+from sold_agent.train.schedule import lr_at
+
+
+def test_the_decay_schedule_holds_then_anneals_to_zero_by_hand():
+    # warm-up 250, constant 4e-4 up to step 7,200, cosine to 0 at 10,000
+    assert lr_at(124, 4e-4, 250, 10_000, "decay", 7_200) == pytest.approx(4e-4 * 125 / 250)
+    assert lr_at(7_199, 4e-4, 250, 10_000, "decay", 7_200) == 4e-4
+    assert lr_at(7_200, 4e-4, 250, 10_000, "decay", 7_200) == pytest.approx(4e-4)
+    assert lr_at(8_600, 4e-4, 250, 10_000, "decay", 7_200) == pytest.approx(2e-4)  # half-way: 1400 / 2800
+    quarter = 7_200 + 700
+    assert lr_at(quarter, 4e-4, 250, 10_000, "decay", 7_200) == pytest.approx(4e-4 * (1 + math.cos(math.pi / 4)) / 2)
+    assert lr_at(10_000, 4e-4, 250, 10_000, "decay", 7_200) == 0.0
+    # decay_start at the end of the warm-up is the plain cosine
+    for step in (250, 3_000, 9_999):
+        assert lr_at(step, 4e-4, 250, 10_000, "decay", 250) == lr_at(step, 4e-4, 250, 10_000, "cosine")
+
+
+def test_the_decay_settings_are_checked():
+    with pytest.raises(ValueError, match="warmup_steps <= decay_start < schedule_steps"):
+        PretrainConfig(warmup_steps=10, schedule_steps=100, schedule="decay", decay_start=100)
+    with pytest.raises(ValueError, match="warmup_steps <= decay_start < schedule_steps"):
+        PretrainConfig(warmup_steps=10, schedule_steps=100, schedule="decay", decay_start=5)
+    with pytest.raises(ValueError, match="has none"):
+        PretrainConfig(warmup_steps=10, schedule_steps=100, schedule="constant", decay_start=50)
+
+
+def _records(out):
+    return [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_a_branch_with_a_decay_tail_is_the_straight_decay_run(tiny_data, tmp_path):
+    """A constant run to step 4, branched there with 'decay' from step 4 to 0 at step 8, trains the weights,
+    Adam state and data RNG of one run with that schedule from the start; its metrics hold the source's up
+    to step 4, then its own; it records where it came from, and a resume of it keeps that."""
+    common = {"warmup_steps": 2, "eval_every": 2, "image_every": 2}
+    decay = {**common, "schedule": "decay", "decay_start": 4, "schedule_steps": 8}
+    source, straight, branch = tmp_path / "source", tmp_path / "straight", tmp_path / "branch"
+    pretrain(debug_run(tiny_data, source, steps=6, schedule="constant", **common))  # runs on past step 4
+    pretrain(debug_run(tiny_data, straight, steps=8, **decay))
+    # the source's step-4 checkpoint, as a run's checkpoints/latest.pt would hold it
+    at4 = tmp_path / "at4"
+    pretrain(debug_run(tiny_data, at4, steps=4, schedule="constant", **common))
+    pretrain(debug_run(tiny_data, branch, steps=6, branch_from=at4 / "checkpoints" / "latest.pt", **decay))
+    pretrain(debug_run(tiny_data, branch, steps=8, resume=True, **decay))
+    assert_same_state(
+        load_checkpoint(straight / "checkpoints" / "latest.pt"), load_checkpoint(branch / "checkpoints" / "latest.pt")
+    )
+    lrs = {r["step"]: r["train/lr"] for r in _records(branch) if "train/lr" in r}
+    # each record holds the rate of the step before it: steps 1 and 3 at the base, 5 and 7 a quarter and three
+    # quarters into the cosine from step 4 to 8
+    assert lrs[2] == lrs[4] == pytest.approx(1e-3)
+    assert lrs[6] == pytest.approx(1e-3 * (1 + math.cos(math.pi / 4)) / 2)
+    assert lrs[8] == pytest.approx(1e-3 * (1 + math.cos(3 * math.pi / 4)) / 2)
+    steps = [r["step"] for r in _records(branch)]
+    assert steps == sorted(steps) and steps[0] == 2  # the source's records first, none repeated
+    assert [r for r in _records(branch) if r["step"] <= 4] == [r for r in _records(at4) if r["step"] <= 4]
+    record = {"checkpoint": str(at4 / "checkpoints" / "latest.pt"), "step": 4}
+    assert json.loads((branch / "config.json").read_text())["branched_from"] == record  # after the resume too
+    assert load_checkpoint(branch / "checkpoints" / "latest.pt")["extra"]["branched_from"] == record
+    # a branch from a checkpoint of a source that ran on past it (to step 6): the source's later records are
+    # cut, and the branch logs its own from step 4 on
+    shutil.copyfile(at4 / "checkpoints" / "latest.pt", source / "checkpoints" / "step4.pt")
+    late = tmp_path / "late"
+    pretrain(debug_run(tiny_data, late, steps=6, branch_from=source / "checkpoints" / "step4.pt", **decay))
+    late_lrs = [(r["step"], r["train/lr"]) for r in _records(late) if "train/lr" in r]
+    assert [step for step, _ in late_lrs] == [2, 4, 6]
+    assert late_lrs[2][1] == pytest.approx(lrs[6]) and late_lrs[2][1] < 1e-3  # the source's step 6 was at 1e-3
+
+
+def test_a_branch_is_refused_where_it_would_not_continue_the_run(tiny_data, tmp_path):
+    common = {"warmup_steps": 2, "eval_every": 2, "image_every": 2}
+    source = tmp_path / "source"
+    pretrain(debug_run(tiny_data, source, steps=4, schedule="constant", **common))
+    checkpoint = source / "checkpoints" / "latest.pt"
+    # the decay would have begun before the checkpoint's step: another run's history (at step 2 the cosine
+    # is still at the base rate; step 3 is the first that differs)
+    early = tmp_path / "early"
+    with pytest.raises(CheckpointError, match="differs from the checkpoint's at step 3"):
+        pretrain(
+            debug_run(
+                tiny_data,
+                early,
+                steps=8,
+                branch_from=checkpoint,
+                schedule="decay",
+                decay_start=2,
+                schedule_steps=8,
+                **common,
+            )
+        )
+    assert not early.exists()  # refused before the run folder was made
+    with pytest.raises(CheckpointError, match=r"different model: pretrain\.lr"):  # another rate: not the same run
+        pretrain(
+            debug_run(
+                tiny_data, tmp_path / "lr", steps=8, branch_from=checkpoint, schedule="constant", lr=5e-4, **common
+            )
+        )
+    with pytest.raises(ValueError, match="adds none"):
+        pretrain(
+            debug_run(tiny_data, tmp_path / "short", steps=4, branch_from=checkpoint, schedule="constant", **common)
+        )
+    with pytest.raises(ValueError, match="pass one of them"):
+        pretrain(debug_run(tiny_data, source, steps=8, branch_from=checkpoint, resume=True, **common))
+    with pytest.raises(CheckpointError, match="not a checkpoint"):
+        pretrain(debug_run(tiny_data, tmp_path / "none", steps=8, branch_from=tmp_path / "missing.pt", **common))
