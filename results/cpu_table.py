@@ -125,7 +125,7 @@ def agent_steps(run: Run) -> int:
     return run.info.budget_env_steps // max(run.info.action_repeat, 1)
 
 
-def _ordinal(n: int) -> str:
+def ordinal(n: int) -> str:
     """2 -> '2nd', 3 -> '3rd', 11 -> '11th', 21 -> '21st'."""
     suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
     return f"{n}{suffix}"
@@ -139,7 +139,7 @@ def seed_episodes(run: Run) -> str:
     if run.info.budget_env_steps == 0 or not isinstance(loop, dict):
         return "–"
     every = oracle_every(run)
-    after = f"; R13 every {_ordinal(every)} episode after" if every else ""
+    after = f"; R13 every {ordinal(every)} episode after" if every else ""
     if not scripted_seeds(run):
         return "random" + after
     steps = loop.get("seed_steps")

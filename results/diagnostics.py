@@ -18,6 +18,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from results.cpu_table import ordinal
+
 
 def read_jsonl(path: Path) -> list[dict]:
     if not path.exists():
@@ -70,7 +72,10 @@ def run_figure(run: Path, title: str | None = None) -> Figure:
     s, v = series(metrics, "train/episode_return")
     ax.plot(s, v, color="0.7", lw=0.8, label="last training episode")
     ax.plot(s, smooth(v, 20), color="C2", label="running mean")
-    ax.set_title("training episode return")
+    every = int((config.get("loop") or {}).get("scripted_every", 0) or 0)
+    # R13: the oracle played every Nth episode after the seeds, and its returns are in this curve too
+    note = f"\n(R13: every {ordinal(every)} episode is the oracle's)" if every else ""
+    ax.set_title("training episode return" + note)
     ax.legend(fontsize=8)
 
     ax = axes[0, 2]

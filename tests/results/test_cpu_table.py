@@ -68,9 +68,9 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
 
 
 def test_ordinals_by_hand():
-    from results.cpu_table import _ordinal
+    from results.cpu_table import ordinal
 
-    assert [_ordinal(n) for n in (1, 2, 3, 4, 11, 12, 13, 21, 22, 103, 111)] == [
+    assert [ordinal(n) for n in (1, 2, 3, 4, 11, 12, 13, 21, 22, 103, 111)] == [
         "1st",
         "2nd",
         "3rd",
