@@ -621,28 +621,36 @@ def test_r13_the_oracle_plays_every_nth_episode_after_the_seeds_and_resumes_exac
     assert rows["actor"]["return"] == pytest.approx(sum(episodes[k]["return"] for k in (2, 4, 6)) / 3)
 
 
-def test_r13_flag_is_checked_and_a_checkpoint_from_before_resumes(tmp_path):
-    from sold_agent.train.loop import OnlineLoop, _legacy_config
+def _a_checkpoint_without_resumes(tmp_path, entry: str, changed: dict) -> None:
+    """A state run's checkpoint written before ``loop.<entry>`` existed resumes as its old behaviour, and a
+    resume that sets the entry otherwise is refused as a different configuration."""
+    from sold_agent.train.loop import OnlineLoop
 
-    for bad in (1, -1):
-        with pytest.raises(ValueError, match="--scripted-every must be 0"):
-            train(run(tmp_path / f"bad{bad}", None, autoencoder="state", scripted_every=bad))
-    assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["scripted_every"] == 0
     out = tmp_path / "old"
     train(run(out, None, autoencoder="state", steps=25))
     path = out / "checkpoints" / "latest.pt"
     state = {k: v for k, v in load_checkpoint(path).items() if k != "format"}
-    state["config"]["loop"].pop("scripted_every")
+    state["config"]["loop"].pop(entry)
     save_checkpoint(path, state)
     loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
     loop.close()
     assert loop.step == 25
     with pytest.raises(CheckpointError, match=r"different configuration \(\['loop'\]\)"):
-        OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, scripted_every=3))
+        OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, **changed))
+
+
+def test_r13_flag_is_checked_and_a_checkpoint_from_before_resumes(tmp_path):
+    from sold_agent.train.loop import _legacy_config
+
+    for bad in (1, -1):
+        with pytest.raises(ValueError, match="--scripted-every must be 0"):
+            train(run(tmp_path / f"bad{bad}", None, autoencoder="state", scripted_every=bad))
+    assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["scripted_every"] == 0
+    _a_checkpoint_without_resumes(tmp_path, "scripted_every", {"scripted_every": 3})
 
 
 def test_r12_flags_are_checked_and_a_checkpoint_from_before_resumes(tmp_path):
-    from sold_agent.train.loop import OnlineLoop, _legacy_config
+    from sold_agent.train.loop import _legacy_config
 
     with pytest.raises(ValueError, match="--seed-policy must be one of"):
         train(run(tmp_path / "a", None, autoencoder="state", seed_policy="oracle"))
@@ -650,14 +658,4 @@ def test_r12_flags_are_checked_and_a_checkpoint_from_before_resumes(tmp_path):
         train(run(tmp_path / "b", None, autoencoder="state", seed_steps=-1))
     assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["seed_policy"] == "random"
     assert _legacy_config({"loop": {"seed_policy": "thirds"}})["loop"]["seed_policy"] == "thirds"
-    out = tmp_path / "old"
-    train(run(out, None, autoencoder="state", steps=25))
-    path = out / "checkpoints" / "latest.pt"
-    state = {k: v for k, v in load_checkpoint(path).items() if k != "format"}
-    state["config"]["loop"].pop("seed_policy")
-    save_checkpoint(path, state)
-    loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
-    loop.close()
-    assert loop.step == 25
-    with pytest.raises(CheckpointError, match=r"different configuration \(\['loop'\]\)"):
-        OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, seed_policy="thirds"))
+    _a_checkpoint_without_resumes(tmp_path, "seed_policy", {"seed_policy": "thirds"})
