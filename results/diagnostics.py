@@ -74,7 +74,7 @@ def run_figure(run: Path, title: str | None = None) -> Figure:
     ax.plot(s, smooth(v, 20), color="C2", label="running mean")
     every = int((config.get("loop") or {}).get("scripted_every", 0) or 0)
     # R13: the oracle played every Nth episode after the seeds, and its returns are in this curve too
-    note = f"\n(R13: every {ordinal(every)} episode is the oracle's)" if every else ""
+    note = f"\n(R13: after the seeds, every {ordinal(every)} episode is the oracle's)" if every else ""
     ax.set_title("training episode return" + note)
     ax.legend(fontsize=8)
 

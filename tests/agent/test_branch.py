@@ -12,7 +12,7 @@ import pytest
 from test_pretrain import assert_same_state, debug_run
 
 from sold_agent.config import PretrainConfig
-from sold_agent.train.checkpoint import CheckpointError, load_checkpoint
+from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from sold_agent.train.pretrain import pretrain
 from sold_agent.train.schedule import lr_at
 
@@ -115,6 +115,14 @@ def test_a_branch_is_refused_where_it_would_not_continue_the_run(tiny_data, tmp_
         pretrain(
             debug_run(tiny_data, tmp_path / "short", steps=4, branch_from=checkpoint, schedule="constant", **common)
         )
+    # a checkpoint of other data (here: its record says another collection seed)
+    state = {k: v for k, v in load_checkpoint(checkpoint).items() if k != "format"}
+    state["extra"]["data"]["seed"] = int(state["extra"]["data"]["seed"]) + 1
+    other = tmp_path / "other-data.pt"
+    save_checkpoint(other, state)
+    with pytest.raises(CheckpointError, match=r"its data differs from --data .* in seed"):
+        pretrain(debug_run(tiny_data, tmp_path / "data", steps=8, branch_from=other, schedule="constant", **common))
+    assert not (tmp_path / "data").exists()
     with pytest.raises(ValueError, match="pass one of them"):
         pretrain(debug_run(tiny_data, source, steps=8, branch_from=checkpoint, resume=True, **common))
     with pytest.raises(CheckpointError, match="not a checkpoint"):

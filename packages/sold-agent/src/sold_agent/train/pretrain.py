@@ -206,8 +206,12 @@ def check_branch_schedule(state: dict[str, Any], config: dict[str, Any], source:
         if rate(saved, step) != rate(config, step):
             raise CheckpointError(
                 f"--branch-from {source}: this run's learning rate differs from the checkpoint's at step {step}, "
-                f"before its step {state['step']}; a branch may change the schedule only after the checkpoint "
-                f"(e.g. --schedule decay --decay-start {state['step']} or later)"
+                f"before its step {state['step']}; a branch may change the schedule only after the checkpoint"
+                + (
+                    f" (e.g. --schedule decay --decay-start {state['step']} or later)"
+                    if saved.get("pretrain.schedule", LEGACY_DEFAULTS["pretrain.schedule"]) in ("constant", "decay")
+                    else ""  # a cosine source's rates fit no decay tail
+                )
             )
 
 
@@ -371,6 +375,16 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         else:
             check_compatible(state, "pretrain", run.preset, branch_config(state, model_config), source)
             check_branch_schedule(state, model_config, source)
+            # the same data as the source: a branch continues its run (resume does not check this yet)
+            manifest = train_set.manifest
+            here = {"env_id": manifest.env_id, "seed": manifest.seed, "episodes": dict(manifest.episodes)}
+            saved = (state.get("extra") or {}).get("data") or {}
+            differ = sorted(k for k in here if k in saved and saved[k] != here[k])
+            if differ:
+                raise CheckpointError(
+                    f"--branch-from {source}: its data differs from --data {run.data} in {', '.join(differ)}; "
+                    "a branch continues the source's run on the source's data"
+                )
             if int(state["step"]) >= run.steps:
                 raise ValueError(
                     f"--branch-from: the checkpoint is at step {state['step']}; --steps {run.steps} adds none"
