@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from sold_agent.data.collect import episode_kind, oracle_episode_kind
+from sold_agent.data.collect import episode_player
 
 
 def kinds_of(config: dict[str, Any], episode_length: int, count: int) -> list[str]:
@@ -26,15 +26,11 @@ def kinds_of(config: dict[str, Any], episode_length: int, count: int) -> list[st
     ``episode_length`` agent steps, as run.json records it): the seed kind while the episode starts inside
     the seed steps, else R13's oracle kind where it applies, else 'actor'."""
     loop = config.get("loop") or {}
-    seed_steps = int(loop.get("seed_steps", 0))
-    policy = loop.get("seed_policy", "random")
-    every = int(loop.get("scripted_every", 0) or 0)
+    rules = (int(loop.get("seed_steps", 0)), loop.get("seed_policy", "random"), int(loop.get("scripted_every", 0) or 0))
     kinds = []
     for k in range(count):
-        if k * episode_length < seed_steps:
-            kinds.append(f"seed {episode_kind(policy, k)}")
-        else:
-            kinds.append(f"oracle {oracle_episode_kind(k, every)}" if oracle_episode_kind(k, every) else "actor")
+        role, kind = episode_player(k, k * episode_length, *rules)
+        kinds.append("actor" if role == "actor" else f"{role} {kind}")
     return kinds
 
 

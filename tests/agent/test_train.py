@@ -582,6 +582,20 @@ def test_r13_oracle_episodes_by_index_by_hand():
     assert {oracle_episode_kind(k, 0) for k in range(10)} == {None}
     with pytest.raises(ValueError, match="every must be >= 0"):
         oracle_episode_kind(0, -2)
+    # who plays: the seed kinds while an episode starts inside the seed steps, then R13's oracle or the actor
+    from sold_agent.data.collect import episode_player
+
+    rules = (75, "thirds", 3)  # 75 seed steps of 25-step episodes, then every third episode the oracle's
+    played = [episode_player(k, 25 * k, *rules) for k in range(6)]
+    assert played == [
+        ("seed", "random"),
+        ("seed", "scripted"),
+        ("seed", "mixed"),
+        ("actor", None),
+        ("actor", None),
+        ("oracle", "mixed"),
+    ]
+    assert episode_player(2, 50, 75, "random", 0) == ("seed", "random")
 
 
 def test_r13_the_oracle_plays_every_nth_episode_after_the_seeds_and_resumes_exactly(tmp_path):

@@ -61,6 +61,16 @@ def oracle_episode_kind(index: int, every: int) -> str | None:
     return ("scripted", "mixed")[(index // every) % 2]
 
 
+def episode_player(index: int, start_step: int, seed_steps: int, seed_policy: str, every: int) -> tuple[str, str | None]:
+    """Who plays episode ``index`` (0-based) of a train run, which starts at agent step ``start_step``:
+    ('seed', kind) while it starts inside the seed steps (R12's kinds; 'random' without R12), ('oracle',
+    'scripted' | 'mixed') where R13 gives it to the oracle, else ('actor', None)."""
+    if start_step < seed_steps:
+        return "seed", episode_kind(seed_policy, index)
+    kind = oracle_episode_kind(index, every)
+    return ("oracle", kind) if kind else ("actor", None)
+
+
 def scripted_action(
     kind: str, oracle: Any, info: dict[str, Any], rng: np.random.Generator, low: np.ndarray, high: np.ndarray
 ) -> np.ndarray | None:

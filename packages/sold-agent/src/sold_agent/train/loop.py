@@ -30,7 +30,7 @@ from tqdm import tqdm
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
 from sold_agent.config import PRETRAIN_EPISODE_FRAMES, preset, resolve_device, to_dict
-from sold_agent.data.collect import episode_kind, oracle_episode_kind, scripted_action
+from sold_agent.data.collect import episode_player, scripted_action
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
@@ -362,14 +362,14 @@ class OnlineLoop:
         obs, info = self.recorder.reset(seed=self.run.seed if self.first_reset else None)
         self.first_reset, self.need_reset = False, False
         self.info = info
-        # R13: an episode that starts after the seed steps is the oracle's when its index says so
-        after_seeds = self.step >= self.loop.seed_steps
-        index = self.recorder.episodes
-        self.oracle_kind = oracle_episode_kind(index, self.loop.scripted_every) if after_seeds else None
-        if self.oracle is not None and not after_seeds:
-            # R12: seed episode k (every seed episode has the env's full length) is of kind k mod 3
-            self.seed_kind = episode_kind(self.loop.seed_policy, self.step // int(self.env.unwrapped.max_episode_steps))
-        if self.oracle is not None and (not after_seeds or self.oracle_kind is not None):
+        # R12: seed episode k is of kind k mod 3; R13: after the seeds, the oracle's when its index says so
+        role, kind = episode_player(
+            self.recorder.episodes, self.step, self.loop.seed_steps, self.loop.seed_policy, self.loop.scripted_every
+        )
+        self.oracle_kind = kind if role == "oracle" else None
+        if role == "seed":
+            self.seed_kind = str(kind)
+        if self.oracle is not None and role != "actor":
             self.oracle.reset()
         self.episode = self.agent.observe(EpisodeState(), obs, True, info)
         zeros = np.zeros(self.replay.arrays["action"].shape[1], np.float32)

@@ -182,6 +182,24 @@ def _model_config(target: PretrainTarget, train: PretrainConfig) -> dict[str, An
     return json.loads(json.dumps(flat))  # tuples -> lists, as they come back from a checkpoint
 
 
+def data_record(train_set: EpisodeDataset) -> dict[str, Any]:
+    """What the model learnt from, kept in the checkpoint: train runs derive pretrain_env_steps from it, the
+    probe checks that its seeds are not the pre-training data's, and a branch that it is the source's."""
+    manifest = train_set.manifest
+    return {
+        "env_id": manifest.env_id,
+        "env_kwargs": manifest.env_kwargs,
+        "episode_steps": manifest.episode_steps,
+        "train_episodes": len(train_set),
+        "seed": manifest.seed,
+        "shard_size": manifest.shard_size,
+        "episodes": dict(manifest.episodes),
+        "policy": manifest.policy,
+    }
+
+
+# S8: the entries of data_record a branch's data must share with its source's (env, seed, episode counts)
+BRANCH_DATA = ("env_id", "seed", "episodes")
 # S8: what a branch (--branch-from) may set apart from its checkpoint's config: the schedule after its step
 BRANCHABLE = ("pretrain.schedule", "pretrain.schedule_steps", "pretrain.decay_start")
 
@@ -376,10 +394,8 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
             check_compatible(state, "pretrain", run.preset, branch_config(state, model_config), source)
             check_branch_schedule(state, model_config, source)
             # the same data as the source: a branch continues its run (resume does not check this yet)
-            manifest = train_set.manifest
-            here = {"env_id": manifest.env_id, "seed": manifest.seed, "episodes": dict(manifest.episodes)}
-            saved = (state.get("extra") or {}).get("data") or {}
-            differ = sorted(k for k in here if k in saved and saved[k] != here[k])
+            here, saved = data_record(train_set), (state.get("extra") or {}).get("data") or {}
+            differ = [k for k in BRANCH_DATA if k in saved and saved[k] != here[k]]
             if differ:
                 raise CheckpointError(
                     f"--branch-from {source}: its data differs from --data {run.data} in {', '.join(differ)}; "
@@ -450,18 +466,8 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
     (out / "config.json").write_text(json.dumps(resolved, indent=2) + "\n")
 
     val_frames, val_seg = val_set.first_windows(train_config.val_episodes, eval_len)
-    manifest = train_set.manifest  # what the model learnt from: train runs derive pretrain_env_steps from it
-    data = {
-        "env_id": manifest.env_id,
-        "env_kwargs": manifest.env_kwargs,
-        "episode_steps": manifest.episode_steps,
-        "train_episodes": len(train_set),
-        # what the probe needs to check that its seeds are not the pre-training data's
-        "seed": manifest.seed,
-        "shard_size": manifest.shard_size,
-        "episodes": dict(manifest.episodes),
-        "policy": manifest.policy,
-    }
+    manifest = train_set.manifest
+    data = data_record(train_set)
     probe = None
     if run.probe_episodes:
         if run.probe_mask_stride < 1:
