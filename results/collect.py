@@ -101,6 +101,7 @@ ADDED_LATER = {
     "savi.slot_gradient": '"full"',
     "loop.seed_policy": '"random"',
     "loop.scripted_every": "0",
+    "learn.actor_gradient": '"dynamics"',
 }
 
 

@@ -230,8 +230,16 @@ class SOLDAgent(nn.Module):
         context, context_actions = imagination_starts(slots, actions, c, learn.imagine_from, learn.imagine_starts)
         self.dynamics.eval()
         with frozen(self.dynamics, self.reward, self.critic):
+            reinforce = learn.actor_gradient == "reinforce"  # R14
             rollout = imagine(
-                self.dynamics, self.actor, context, context_actions, h, learn.actor_window, learn.clamp_actions
+                self.dynamics,
+                self.actor,
+                context,
+                context_actions,
+                h,
+                learn.actor_window,
+                learn.clamp_actions,
+                pathwise=not reinforce,
             )
             rewards_hat = self.reward(rollout.slots, start=c).mean.squeeze(-1)  # (B', H): frames C..C+H−1
             values_hat = self.critic(rollout.slots, start=c).mean.squeeze(-1)
@@ -243,7 +251,13 @@ class SOLDAgent(nn.Module):
         self.normalizer.update(returns[:, :-1])
 
         loss, actor_metrics = actor_loss(
-            returns, target_values, rollout.entropies, self.weights, self.normalizer.scale, learn.entropy
+            returns,
+            target_values,
+            rollout.entropies,
+            self.weights,
+            self.normalizer.scale,
+            learn.entropy,
+            rollout.log_probs if reinforce else None,
         )
         self._step("actor", loss, metrics, "actor")
         metrics.update(actor_metrics)

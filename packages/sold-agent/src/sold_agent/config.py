@@ -16,6 +16,7 @@ import torch
 
 PresetName = Literal["paper", "small", "debug"]
 PRESETS: tuple[str, ...] = ("paper", "small", "debug")
+ACTOR_GRADIENTS: tuple[str, ...] = ("dynamics", "reinforce")  # R14
 
 
 @dataclass(frozen=True)
@@ -258,6 +259,10 @@ class LearnConfig:
     clamp_actions: bool = False
     # R4 (ours, CPU presets): actor and critic wait this many updates, until the world model is sane
     behavior_after: int = 0
+    # R14 (ours, off in every preset): how the actor's return term gets its gradient. 'dynamics' (paper):
+    # back through the imagined dynamics from the λ-returns; 'reinforce': the score function, the advantage
+    # held constant times log π of the sampled action, so no gradient passes through contact dynamics
+    actor_gradient: Literal["dynamics", "reinforce"] = "dynamics"
 
     @property
     def seq_len(self) -> int:
@@ -268,6 +273,10 @@ class LearnConfig:
             raise ValueError("need batch_size >= 1, context >= 1 and horizon >= 2")
         if self.behavior_after < 0 or self.imagine_starts < 0 or self.actor_window < 0:
             raise ValueError("behavior_after, imagine_starts and actor_window must be >= 0")
+        if self.actor_gradient not in ACTOR_GRADIENTS:
+            raise ValueError(f"actor_gradient must be one of {list(ACTOR_GRADIENTS)}, got {self.actor_gradient!r}")
+        if self.entropy < 0:
+            raise ValueError(f"the entropy weight must be >= 0, got {self.entropy}")
         if self.autoencoder == "cnn" and self.cached_slots:
             raise ValueError("the slot cache needs a frozen SAVi; the CNN autoencoder is trained online")
         if self.cached_slots and self.finetune_autoencoder:

@@ -14,13 +14,23 @@ def actor_loss(
     weights: torch.Tensor,
     scale: float,
     entropy_weight: float,
+    log_probs: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """'dynamics' estimator. returns R, baseline v_targ, entropies (B, H); weights γ^k (1, H).
+    """returns R, baseline v_targ, entropies (B, H); weights γ^k (1, H).
 
-    L = −mean(w·(R − v_targ)/S) over k < H − 1  −  η·mean(w·H) over all k, each step's entropy weighted by
-    its own w_k (decision A5; the reference broadcast (B, H, 1) against (1, H)).
+    'dynamics' estimator (``log_probs`` None; paper): L = −mean(w·(R − v_targ)/S) over k < H − 1
+    −  η·mean(w·H) over all k, each step's entropy weighted by its own w_k (decision A5; the reference
+    broadcast (B, H, 1) against (1, H)). The gradient flows from R back through the imagined dynamics.
+
+    'reinforce' estimator (R14, ``log_probs`` (B, H) of the sampled actions): the advantage is held
+    constant and weighs the log-probability of the action taken at step k, L = −mean(w·sg((R − v_targ)/S)
+    ·log π(a_k)) over k < H − 1, with the same entropy term (the score-function form of DreamerV3's actor
+    loss, Hafner et al. 2023, section "Actor Learning"). R_k is the return after a_k, v_targ the value of
+    the state a_k was taken in.
     """
     advantage = (returns[:, :-1] - baseline[:, :-1].detach()) / scale
+    if log_probs is not None:
+        advantage = advantage.detach() * log_probs[:, :-1]
     return_loss = -(weights[:, :-1] * advantage).mean()
     entropy_loss = -(weights * entropies).mean()
     loss = return_loss + entropy_weight * entropy_loss

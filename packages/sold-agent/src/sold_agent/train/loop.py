@@ -182,10 +182,11 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
 
 
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
-    """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13) and --num-slots (S6) applied
-    where given, checked."""
+    """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13), --actor-gradient (R14),
+    --entropy-weight and --num-slots (S6) applied where given, checked."""
     import dataclasses
 
+    from sold_agent.config import ACTOR_GRADIENTS
     from sold_agent.data.collect import POLICIES
 
     loop = chosen.loop
@@ -204,6 +205,15 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
                 f"got {run.scripted_every}"
             )
         loop = dataclasses.replace(loop, scripted_every=run.scripted_every)
+    learn = chosen.learn
+    if run.actor_gradient is not None:
+        if run.actor_gradient not in ACTOR_GRADIENTS:
+            raise ValueError(f"--actor-gradient must be one of {list(ACTOR_GRADIENTS)}, got {run.actor_gradient!r}")
+        learn = dataclasses.replace(learn, actor_gradient=run.actor_gradient)
+    if run.entropy_weight is not None:
+        if not run.entropy_weight >= 0:  # also refuses nan
+            raise ValueError(f"--entropy-weight must be >= 0, got {run.entropy_weight}")
+        learn = dataclasses.replace(learn, entropy=run.entropy_weight)
     savi = chosen.savi
     if run.num_slots is not None:
         if run.autoencoder != "savi":
@@ -211,7 +221,7 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
         if run.num_slots < 1:
             raise ValueError(f"--num-slots must be >= 1, got {run.num_slots}")
         savi = dataclasses.replace(savi, num_slots=run.num_slots)
-    return dataclasses.replace(chosen, loop=loop, savi=savi)
+    return dataclasses.replace(chosen, loop=loop, learn=learn, savi=savi)
 
 
 def _legacy_config(saved: dict[str, Any]) -> dict[str, Any]:

@@ -59,6 +59,11 @@ class TrainRun:
     scripted_every: int | None = None
     """R13: after the seed steps, every N-th episode is the env's oracle, scripted and mixed in turn (default:
     the preset's, 0 = never; the eight SOLD tasks; a deviation from the paper)"""
+    actor_gradient: Literal["dynamics", "reinforce"] | None = None
+    """R14: the actor's return gradient (default: the preset's, 'dynamics' = back through the imagined
+    dynamics, paper); 'reinforce' is the score function with the critic as baseline (a deviation)"""
+    entropy_weight: float | None = None
+    """the actor's entropy weight η (default: the preset's, 3e-4 as the reference code)"""
     num_slots: int | None = None
     """S6: SAVi's slot count (default: the preset's, 7); a --savi checkpoint must have the same"""
     replay_on_disk: bool = False
