@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from sold_agent.agent import SOLDAgent, imagination_starts
 from sold_agent.behavior.imagination import imagine
 from sold_agent.behavior.losses import actor_loss, critic_loss
+from sold_agent.behavior.returns import discount_weights, lambda_returns
 from sold_agent.config import LearnConfig, preset
 from sold_agent.data.offline import to_float_images
 from sold_agent.data.replay import ReplayBuffer, Window
@@ -117,6 +119,38 @@ def test_actor_loss_by_hand_with_per_step_entropy_weights():
     assert loss.item() == pytest.approx(-0.6125)
 
 
+def test_reinforce_actor_loss_by_hand_weighs_log_probabilities_by_a_constant_advantage():
+    """R14: L = −mean(w·sg((R − v)/S)·log π) over k < H − 1, plus the same entropy term."""
+    returns = torch.tensor([[3.0, 2.0, 1.0]], requires_grad=True)
+    baseline = torch.tensor([[1.0, 1.5, 9.0]])
+    entropies = torch.tensor([[0.5, 1.0, 2.0]])
+    weights = torch.tensor([[1.0, 0.5, 0.25]])
+    log_probs = torch.tensor([[-1.0, 2.0, 5.0]], requires_grad=True)
+    loss, metrics = actor_loss(returns, baseline, entropies, weights, 2.0, 0.1, log_probs)
+    # advantages (R − v)/S = 1, 0.25 (k = 2 is not scored): −(1·1·(−1) + 0.5·0.25·2)/2 = 0.375
+    assert metrics["train/actor_return_loss"] == pytest.approx(0.375)
+    assert loss.item() == pytest.approx(0.375 - 0.05)
+    loss.backward()
+    # d/d log π_k = −w_k·A_k/2 for k < 2, nothing for the last; no gradient back into the returns
+    assert log_probs.grad[0].tolist() == pytest.approx([-0.5, -0.0625, 0.0])
+    assert returns.grad is None
+
+
+def test_reinforce_imagination_keeps_the_dynamics_out_of_the_graph():
+    """R14: without pathwise the imagined frames carry no gradient, the log-probabilities do, and they are
+    log π of the samples the dynamics got; with it (paper) the frames carry the actions' gradient."""
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)
+    context, acted = torch.randn(8, 2, 3, FEATURES), torch.zeros(8, 1, 4)
+    score = imagine(agent.dynamics, agent.actor, context, acted, 3, pathwise=False)
+    assert not score.slots.requires_grad and not score.samples.requires_grad
+    assert score.log_probs.shape == (8, 3) and score.log_probs.requires_grad
+    first = agent.actor(context, start=1)
+    assert torch.allclose(score.log_probs[:, 0], first.log_prob(score.samples[:, None, 0])[:, 0])
+    path = imagine(agent.dynamics, agent.actor, context, acted, 3)
+    assert path.slots.requires_grad and path.samples.requires_grad
+
+
 def test_critic_loss_by_hand():
     bins = symmetric_bins()  # bins[127] = 0; neighbours 20/127 apart (symlog space)
     logits = torch.zeros(1, 2, 255)
@@ -176,6 +210,32 @@ def test_actor_critic_raises_the_imagined_return_of_a_known_world_within_seconds
         returns.append(metrics["imagine/return"])
     # measured: mean of the first 10 updates 0.78, of the last 10 2.48 (a wrong sign or a cut gradient stays flat)
     assert np.mean(returns[-10:]) > np.mean(returns[:10]) + 0.8, (returns[:10], returns[-10:])
+
+
+def test_reinforce_and_dynamics_gradients_point_the_same_way_in_a_known_world():
+    """R14: over many imagined starts the score-function gradient of the actor's mean estimates the same
+    direction as the gradient back through the (known, differentiable) dynamics: towards the goal."""
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)  # horizon 3, context 2
+    dynamics, reward = KnownDynamics(), KnownReward()
+    context = torch.zeros(4096, 2, 3, FEATURES)
+    context[:, :, 0, 4:7] = torch.randn(4096, 1, 3)
+    gradients = {}
+    for kind in ("dynamics", "reinforce"):
+        rollout = imagine(dynamics, agent.actor, context, torch.zeros(4096, 1, 4), 3, pathwise=kind == "dynamics")
+        rewards = reward(rollout.slots, start=2).mean.squeeze(-1)  # (B, 3)
+        returns = lambda_returns(rewards, torch.zeros_like(rewards), 0.96, 0.95)
+        weights = discount_weights(3, 0.96)
+        log_probs = rollout.log_probs if kind == "reinforce" else None
+        baseline = returns.detach().mean(0, keepdim=True)  # constant across starts: leaves both unbiased
+        loss, _ = actor_loss(returns, baseline.expand_as(returns), rollout.entropies, weights, 1.0, 0.0, log_probs)
+        agent.actor.zero_grad()
+        loss.backward()
+        gradients[kind] = agent.actor.head.outp.bias.grad[:3].clone()  # the means of the three moving axes
+    cosine = F.cosine_similarity(gradients["dynamics"], gradients["reinforce"], dim=0).item()
+    # measured: 0.997 (loss gradients −0.113, 0.017, −0.025 and −0.055, 0.013, −0.011: both raise the mean
+    # of x, towards the goal's x = 1); a flipped sign gives about −1, a cut log-probability no gradient at all
+    assert cosine > 0.8, (cosine, gradients)
 
 
 # ---------------------------------------------------------------- full updates

@@ -636,20 +636,22 @@ def test_r13_the_oracle_plays_every_nth_episode_after_the_seeds_and_resumes_exac
 
 
 def _a_checkpoint_without_resumes(tmp_path, entry: str, changed: dict) -> None:
-    """A state run's checkpoint written before ``loop.<entry>`` existed resumes as its old behaviour, and a
-    resume that sets the entry otherwise is refused as a different configuration."""
+    """A state run's checkpoint written before ``entry`` (dotted, e.g. ``loop.scripted_every``) existed
+    resumes as its old behaviour, and a resume that sets the entry otherwise is refused as a different
+    configuration."""
     from sold_agent.train.loop import OnlineLoop
 
+    section, key = entry.split(".")
     out = tmp_path / "old"
     train(run(out, None, autoencoder="state", steps=25))
     path = out / "checkpoints" / "latest.pt"
     state = {k: v for k, v in load_checkpoint(path).items() if k != "format"}
-    state["config"]["loop"].pop(entry)
+    state["config"][section].pop(key)
     save_checkpoint(path, state)
     loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
     loop.close()
     assert loop.step == 25
-    with pytest.raises(CheckpointError, match=r"different configuration \(\['loop'\]\)"):
+    with pytest.raises(CheckpointError, match=rf"different configuration \(\['{section}'\]\)"):
         OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, **changed))
 
 
@@ -660,7 +662,24 @@ def test_r13_flag_is_checked_and_a_checkpoint_from_before_resumes(tmp_path):
         with pytest.raises(ValueError, match="--scripted-every must be 0"):
             train(run(tmp_path / f"bad{bad}", None, autoencoder="state", scripted_every=bad))
     assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["scripted_every"] == 0
-    _a_checkpoint_without_resumes(tmp_path, "scripted_every", {"scripted_every": 3})
+    _a_checkpoint_without_resumes(tmp_path, "loop.scripted_every", {"scripted_every": 3})
+
+
+def test_r14_flags_are_checked_recorded_and_a_checkpoint_from_before_resumes(tmp_path):
+    from sold_agent.train.loop import _legacy_config
+
+    with pytest.raises(ValueError, match="--actor-gradient must be one of"):
+        train(run(tmp_path / "a", None, autoencoder="state", actor_gradient="backprop"))
+    for bad in (-1e-3, float("nan")):
+        with pytest.raises(ValueError, match="--entropy-weight must be >= 0"):
+            train(run(tmp_path / "b", None, autoencoder="state", entropy_weight=bad))
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    out = tmp_path / "r14"
+    train(run(out, None, autoencoder="state", steps=25, actor_gradient="reinforce", entropy_weight=3e-3))
+    learn = json.loads((out / "config.json").read_text())["learn"]
+    assert (learn["actor_gradient"], learn["entropy"]) == ("reinforce", 3e-3)
+    assert _legacy_config({"learn": {"entropy": 3e-4}})["learn"]["actor_gradient"] == "dynamics"
+    _a_checkpoint_without_resumes(tmp_path, "learn.actor_gradient", {"actor_gradient": "reinforce"})
 
 
 def test_r12_flags_are_checked_and_a_checkpoint_from_before_resumes(tmp_path):
@@ -672,4 +691,4 @@ def test_r12_flags_are_checked_and_a_checkpoint_from_before_resumes(tmp_path):
         train(run(tmp_path / "b", None, autoencoder="state", seed_steps=-1))
     assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["seed_policy"] == "random"
     assert _legacy_config({"loop": {"seed_policy": "thirds"}})["loop"]["seed_policy"] == "thirds"
-    _a_checkpoint_without_resumes(tmp_path, "seed_policy", {"seed_policy": "thirds"})
+    _a_checkpoint_without_resumes(tmp_path, "loop.seed_policy", {"seed_policy": "thirds"})
