@@ -123,6 +123,12 @@ def test_a_branch_is_refused_where_it_would_not_continue_the_run(tiny_data, tmp_
     with pytest.raises(CheckpointError, match=r"its data differs from --data .* in seed"):
         pretrain(debug_run(tiny_data, tmp_path / "data", steps=8, branch_from=other, schedule="constant", **common))
     assert not (tmp_path / "data").exists()
+    # the same check on --resume: a run continued on other data is refused, and its folder is left as it was
+    shutil.copyfile(other, checkpoint)
+    before = sorted(p.name for p in source.rglob("*"))
+    with pytest.raises(CheckpointError, match=r"--resume .* its data differs from --data .* in seed"):
+        pretrain(debug_run(tiny_data, source, steps=8, schedule="constant", resume=True, **common))
+    assert sorted(p.name for p in source.rglob("*")) == before
     with pytest.raises(ValueError, match="pass one of them"):
         pretrain(debug_run(tiny_data, source, steps=8, branch_from=checkpoint, resume=True, **common))
     with pytest.raises(CheckpointError, match="not a checkpoint"):

@@ -662,6 +662,13 @@ def test_r13_flag_is_checked_and_a_checkpoint_from_before_resumes(tmp_path):
         with pytest.raises(ValueError, match="--scripted-every must be 0"):
             train(run(tmp_path / f"bad{bad}", None, autoencoder="state", scripted_every=bad))
     assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["scripted_every"] == 0
+    from sold_agent.config import LoopConfig
+
+    for bad in (1, -2):  # the config itself refuses them too, not only the command line
+        with pytest.raises(ValueError, match="scripted_every must be 0"):
+            LoopConfig(scripted_every=bad)
+    with pytest.raises(ValueError, match="seed_steps must be >= 0"):
+        LoopConfig(seed_steps=-1)
     _a_checkpoint_without_resumes(tmp_path, "loop.scripted_every", {"scripted_every": 3})
 
 

@@ -317,6 +317,13 @@ class LoopConfig:
     report: bool = True  # PNGs on the first update after each evaluation
     video: bool = True  # eval episode videos
 
+    def __post_init__(self) -> None:
+        if self.scripted_every < 0 or self.scripted_every == 1:
+            # R13: 1 would leave the actor no episode of its own
+            raise ValueError(f"scripted_every must be 0 (off) or >= 2, got {self.scripted_every}")
+        if self.seed_steps < 0:
+            raise ValueError(f"seed_steps must be >= 0, got {self.seed_steps}")
+
 
 @dataclass(frozen=True)
 class Preset:

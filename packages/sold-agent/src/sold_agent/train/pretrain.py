@@ -198,7 +198,8 @@ def data_record(train_set: EpisodeDataset) -> dict[str, Any]:
     }
 
 
-# S8: the entries of data_record a branch's data must share with its source's (env, seed, episode counts)
+# the entries of data_record a resumed or branched run's data must share with its checkpoint's (env, seed,
+# episode counts)
 BRANCH_DATA = ("env_id", "seed", "episodes")
 # S8: what a branch (--branch-from) may set apart from its checkpoint's config: the schedule after its step
 BRANCHABLE = ("pretrain.schedule", "pretrain.schedule_steps", "pretrain.decay_start")
@@ -393,14 +394,17 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         else:
             check_compatible(state, "pretrain", run.preset, branch_config(state, model_config), source)
             check_branch_schedule(state, model_config, source)
-            # the same data as the source: a branch continues its run (resume does not check this yet)
-            here, saved = data_record(train_set), (state.get("extra") or {}).get("data") or {}
-            differ = [k for k in BRANCH_DATA if k in saved and saved[k] != here[k]]
-            if differ:
-                raise CheckpointError(
-                    f"--branch-from {source}: its data differs from --data {run.data} in {', '.join(differ)}; "
-                    "a branch continues the source's run on the source's data"
-                )
+        # the same data as the checkpoint's: a resume or a branch continues its run
+        here, saved = data_record(train_set), (state.get("extra") or {}).get("data") or {}
+        differ = [k for k in BRANCH_DATA if k in saved and saved[k] != here[k]]
+        if differ:
+            flag = "--resume" if run.resume else "--branch-from"
+            raise CheckpointError(
+                f"{flag} {source}: its data differs from --data {run.data} in {', '.join(differ)}; "
+                f"{flag[2:]} continues the run on the data it was trained on (collect it again with the "
+                "same flags and seed)"
+            )
+        if run.branch_from is not None:
             if int(state["step"]) >= run.steps:
                 raise ValueError(
                     f"--branch-from: the checkpoint is at step {state['step']}; --steps {run.steps} adds none"
