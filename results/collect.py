@@ -102,6 +102,7 @@ ADDED_LATER = {
     "loop.seed_policy": '"random"',
     "loop.scripted_every": "0",
     "learn.actor_gradient": '"dynamics"',
+    "learn.replay_actor_weight": "0.0",
 }
 
 

@@ -151,6 +151,68 @@ def test_reinforce_imagination_keeps_the_dynamics_out_of_the_graph():
     assert path.slots.requires_grad and path.samples.requires_grad
 
 
+def test_r15_replay_advantages_and_loss_by_hand():
+    from sold_agent.behavior.replay_advantage import replay_actor_loss, replay_advantages
+
+    # γ = λ = 0.5, rewards 1, 2 on reaching frames c, c + 1; values 3, 4, 5 at frames c − 1 .. c + 1:
+    # R_1 = 2 + 0.5·(0.5·5 + 0.5·5) = 4.5; R_0 = 1 + 0.5·(0.5·4 + 0.5·4.5) = 3.125; A = R − v = 0.125, 0.5
+    advantages = replay_advantages(torch.tensor([[1.0, 2.0]]), torch.tensor([[3.0, 4.0, 5.0]]), 0.5, 0.5)
+    assert advantages[0].tolist() == pytest.approx([0.125, 0.5])
+    with pytest.raises(ValueError, match="one value more"):
+        replay_advantages(torch.ones(1, 2), torch.ones(1, 2), 0.5, 0.5)
+    log_probs = torch.tensor([[-1.0, -2.0], [-3.0, -4.0]], requires_grad=True)
+    loss, metrics = replay_actor_loss(log_probs, torch.tensor([[1.0, -1.0], [0.0, 2.0]]))
+    assert loss.item() == pytest.approx(1.25)  # −(−1 − 4)/4: only the two positive advantages count
+    assert metrics["actor/replay_better_share"] == 0.5
+    loss.backward()
+    assert log_probs.grad.flatten().tolist() == pytest.approx([-0.25, 0.0, 0.0, -0.25])
+
+
+@pytest.mark.parametrize("window", [0, 2])
+def test_r15_replay_log_probs_are_the_actor_s_as_it_acts(window):
+    """Frame t's log-probability of the recorded action is the actor's on the history up to t (its last
+    ``window`` frames under R6), so no later frame leaks in."""
+    from sold_agent.behavior.replay_advantage import replay_log_probs
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)
+    slots, actions = torch.randn(3, 6, 3, FEATURES), torch.rand(3, 6, 4) * 2 - 1
+    got = replay_log_probs(agent.actor, slots, actions, 2, window)  # frames 1 .. 4
+    assert got.shape == (3, 4)
+    for k, t in enumerate(range(1, 5)):
+        seen = slots[:, : t + 1] if window == 0 else slots[:, max(0, t - window + 1) : t + 1]
+        expected = agent.actor(seen).log_prob(actions[:, t + 1, None])[:, 0]
+        assert torch.allclose(got[:, k], expected, atol=1e-5)
+
+
+def test_r15_the_replay_term_pulls_the_actor_towards_recorded_actions_that_beat_its_value():
+    """Windows whose recorded rewards are high (so every advantage is positive) and whose actions are one
+    fixed vector: with R15 the actor's mean moves to it; without, it does not."""
+    import dataclasses as dc
+
+    target = torch.tensor([0.6, -0.6, 0.4, 0.0])
+    distances = {}
+    for weight in (0.0, 1.0):
+        torch.manual_seed(0)
+        chosen = preset("debug", "state")
+        learn = dc.replace(chosen.learn, warmup_steps=0, lr_actor=3e-3, replay_actor_weight=weight)
+        agent = SOLDAgent(dc.replace(chosen, learn=learn), action_dim=4)
+        slots = torch.randn(8, 5, 3, FEATURES)
+        actions, rewards = target.expand(8, 5, 4).clone(), torch.full((8, 5), 5.0)
+        for _ in range(60):
+            metrics: dict[str, float] = {}
+            agent._train_behavior(slots, actions, metrics, rewards)
+        with torch.no_grad():
+            mean = agent.actor(slots, start=1).mean  # (8, 4, 4)
+        distances[weight] = float((mean - target).norm(dim=-1).mean())
+        if weight:
+            assert metrics["actor/replay_better_share"] == 1.0
+    # measured: 0.08 with R15, 1.77 without (the imagined loss alone takes the mean elsewhere)
+    assert distances[1.0] < 0.3 < 0.6 < distances[0.0], distances
+    with pytest.raises(ValueError, match="needs the window's rewards"):
+        agent._train_behavior(slots, actions, {})
+
+
 def test_critic_loss_by_hand():
     bins = symmetric_bins()  # bins[127] = 0; neighbours 20/127 apart (symlog space)
     logits = torch.zeros(1, 2, 255)
@@ -249,6 +311,20 @@ def test_train_step_at_batch_size_one(autoencoder):
     metrics = agent.train_step(window(1, 5, slots))
     assert all(math.isfinite(v) for v in metrics.values())
     assert {"train/actor_loss", "train/critic_loss", "imagine/lambda_return", "actor/entropy"} <= set(metrics)
+
+
+def test_a_train_step_with_r14_and_r15_logs_both_and_stays_finite():
+    """The small preset's imagination (every start, R3; a 2-frame actor window, R6) with REINFORCE (R14) and
+    the replay term (R15) in one real update."""
+    torch.manual_seed(0)
+    chosen = preset("debug", "state")
+    learn = dataclasses.replace(
+        chosen.learn, imagine_from="all", actor_window=2, actor_gradient="reinforce", replay_actor_weight=1.0
+    )
+    agent = SOLDAgent(dataclasses.replace(chosen, learn=learn), action_dim=4)
+    metrics = agent.train_step(window(2, 5, (3, FEATURES)))
+    assert all(math.isfinite(v) for v in metrics.values())
+    assert {"train/actor_replay_loss", "actor/replay_better_share", "train/actor_return_loss"} <= set(metrics)
 
 
 def test_actor_loss_gradients_reach_no_dynamics_reward_or_critic_parameter():

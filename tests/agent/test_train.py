@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 import torch
@@ -672,7 +673,7 @@ def test_r13_flag_is_checked_and_a_checkpoint_from_before_resumes(tmp_path):
     _a_checkpoint_without_resumes(tmp_path, "loop.scripted_every", {"scripted_every": 3})
 
 
-def test_r14_flags_are_checked_recorded_and_a_checkpoint_from_before_resumes(tmp_path):
+def test_r14_r15_flags_are_checked_recorded_and_a_checkpoint_from_before_resumes(tmp_path):
     from sold_agent.train.loop import _legacy_config
 
     with pytest.raises(ValueError, match="--actor-gradient must be one of"):
@@ -682,11 +683,19 @@ def test_r14_flags_are_checked_recorded_and_a_checkpoint_from_before_resumes(tmp
             train(run(tmp_path / "b", None, autoencoder="state", entropy_weight=bad))
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
     out = tmp_path / "r14"
-    train(run(out, None, autoencoder="state", steps=25, actor_gradient="reinforce", entropy_weight=3e-3))
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="--replay-actor-weight must be >= 0"):
+            train(run(tmp_path / "c", None, autoencoder="state", replay_actor_weight=bad))
+    assert not (tmp_path / "c").exists()
+    flags = {"actor_gradient": "reinforce", "entropy_weight": 3e-3, "replay_actor_weight": 0.5}
+    train(run(out, None, autoencoder="state", steps=25, **flags))
     learn = json.loads((out / "config.json").read_text())["learn"]
-    assert (learn["actor_gradient"], learn["entropy"]) == ("reinforce", 3e-3)
-    assert _legacy_config({"learn": {"entropy": 3e-4}})["learn"]["actor_gradient"] == "dynamics"
+    assert (learn["actor_gradient"], learn["entropy"], learn["replay_actor_weight"]) == ("reinforce", 3e-3, 0.5)
+    legacy = _legacy_config({"learn": {"entropy": 3e-4}})["learn"]
+    assert (legacy["actor_gradient"], legacy["replay_actor_weight"]) == ("dynamics", 0.0)
     _a_checkpoint_without_resumes(tmp_path, "learn.actor_gradient", {"actor_gradient": "reinforce"})
+    shutil.rmtree(tmp_path / "old")
+    _a_checkpoint_without_resumes(tmp_path, "learn.replay_actor_weight", {"replay_actor_weight": 1.0})
 
 
 def test_r12_flags_are_checked_and_a_checkpoint_from_before_resumes(tmp_path):

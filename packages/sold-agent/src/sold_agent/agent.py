@@ -21,6 +21,7 @@ from sold_agent.behavior.actor import Actor
 from sold_agent.behavior.critic import EMATarget, TwoHotModel
 from sold_agent.behavior.imagination import frozen, imagine
 from sold_agent.behavior.losses import actor_loss, critic_loss
+from sold_agent.behavior.replay_advantage import replay_actor_loss, replay_advantages, replay_log_probs
 from sold_agent.behavior.returns import discount_weights, lambda_returns
 from sold_agent.config import DynamicsConfig, Preset, SATConfig
 from sold_agent.data.offline import to_float_images
@@ -222,9 +223,16 @@ class SOLDAgent(nn.Module):
         mse = (((dist.mean.squeeze(-1) - rewards) ** 2) * keep).sum() / keep.sum().clamp_min(1.0)
         metrics.update({"train/reward_loss": reward_loss.item(), "train/reward_mse_loss": mse.item()})
 
-    def _train_behavior(self, slots: torch.Tensor, actions: torch.Tensor, metrics: dict[str, float]) -> None:
+    def _train_behavior(
+        self,
+        slots: torch.Tensor,
+        actions: torch.Tensor,
+        metrics: dict[str, float],
+        rewards: torch.Tensor | None = None,
+    ) -> None:
         """Steps 5-7: imagination from the chosen starts (R3) with the world model and value models frozen,
-        λ-returns, the actor loss, then the critic on the detached imagined states C−1 .. C+H−2."""
+        λ-returns, the actor loss, then the critic on the detached imagined states C−1 .. C+H−2. With R15 the
+        actor loss adds the replay term on the window's own slots, actions and ``rewards`` (B, T)."""
         learn = self.preset.learn
         c, h = learn.context, learn.horizon
         context, context_actions = imagination_starts(slots, actions, c, learn.imagine_from, learn.imagine_starts)
@@ -259,6 +267,16 @@ class SOLDAgent(nn.Module):
             learn.entropy,
             rollout.log_probs if reinforce else None,
         )
+        if learn.replay_actor_weight > 0:  # R15
+            if rewards is None:
+                raise ValueError("replay_actor_weight > 0 (R15) needs the window's rewards")
+            with torch.no_grad():
+                values = self.critic_target.model(slots, start=c - 1).mean.squeeze(-1)  # (B, T − C + 1)
+                advantages = replay_advantages(rewards[:, c:], values, learn.gamma, learn.lam)
+            log_probs = replay_log_probs(self.actor, slots, actions, c, learn.actor_window)
+            replay_loss, replay_metrics = replay_actor_loss(log_probs, advantages)
+            loss = loss + learn.replay_actor_weight * replay_loss
+            actor_metrics.update(replay_metrics)
         self._step("actor", loss, metrics, "actor")
         metrics.update(actor_metrics)
 
@@ -305,7 +323,7 @@ class SOLDAgent(nn.Module):
         self._train_reward(slots, rewards, is_first, metrics)
         self.critic_target.update(self.critic)  # 4. EMA target critic, before imagination
         if self.updates >= learn.behavior_after:  # R4: behaviour learning once the world model is sane
-            self._train_behavior(slots, actions, metrics)
+            self._train_behavior(slots, actions, metrics, rewards)
         self.updates += 1
         return metrics
 

@@ -263,6 +263,10 @@ class LearnConfig:
     # back through the imagined dynamics from the λ-returns; 'reinforce': the score function, the advantage
     # held constant times log π of the sampled action, so no gradient passes through contact dynamics
     actor_gradient: Literal["dynamics", "reinforce"] = "dynamics"
+    # R15 (ours, off in every preset): weight of an extra actor loss on the replay windows, −1[A > 0]·log π of
+    # the recorded actions, A the advantage of their λ-return over the target critic's value (CRR's binary
+    # filter; behavior/replay_advantage.py). 0: off (paper)
+    replay_actor_weight: float = 0.0
 
     @property
     def seq_len(self) -> int:
@@ -275,6 +279,8 @@ class LearnConfig:
             raise ValueError("behavior_after, imagine_starts and actor_window must be >= 0")
         if self.actor_gradient not in ACTOR_GRADIENTS:
             raise ValueError(f"actor_gradient must be one of {list(ACTOR_GRADIENTS)}, got {self.actor_gradient!r}")
+        if not self.replay_actor_weight >= 0:  # also refuses nan
+            raise ValueError(f"replay_actor_weight must be >= 0, got {self.replay_actor_weight}")
         if self.entropy < 0:
             raise ValueError(f"the entropy weight must be >= 0, got {self.entropy}")
         if self.autoencoder == "cnn" and self.cached_slots:

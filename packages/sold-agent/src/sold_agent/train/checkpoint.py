@@ -168,6 +168,7 @@ LEGACY_DEFAULTS = {
     "loop.seed_policy": "random",  # train runs: seed steps were random before R12
     "loop.scripted_every": 0,  # train runs: no oracle episodes after the seeds before R13
     "learn.actor_gradient": "dynamics",  # train runs: the actor's gradient went through the dynamics before R14
+    "learn.replay_actor_weight": 0.0,  # train runs: no replay term in the actor's loss before R15
 }
 
 

@@ -183,7 +183,7 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
 
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
     """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13), --actor-gradient (R14),
-    --entropy-weight and --num-slots (S6) applied where given, checked."""
+    --replay-actor-weight (R15), --entropy-weight and --num-slots (S6) applied where given, checked."""
     import dataclasses
 
     from sold_agent.config import ACTOR_GRADIENTS
@@ -214,6 +214,10 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
         if not run.entropy_weight >= 0:  # also refuses nan
             raise ValueError(f"--entropy-weight must be >= 0, got {run.entropy_weight}")
         learn = dataclasses.replace(learn, entropy=run.entropy_weight)
+    if run.replay_actor_weight is not None:
+        if not run.replay_actor_weight >= 0:
+            raise ValueError(f"--replay-actor-weight must be >= 0, got {run.replay_actor_weight}")
+        learn = dataclasses.replace(learn, replay_actor_weight=run.replay_actor_weight)
     savi = chosen.savi
     if run.num_slots is not None:
         if run.autoencoder != "savi":

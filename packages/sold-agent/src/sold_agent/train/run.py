@@ -62,6 +62,9 @@ class TrainRun:
     actor_gradient: Literal["dynamics", "reinforce"] | None = None
     """R14: the actor's return gradient (default: the preset's, 'dynamics' = back through the imagined
     dynamics, paper); 'reinforce' is the score function with the critic as baseline (a deviation)"""
+    replay_actor_weight: float | None = None
+    """R15: weight of the actor's extra loss on replayed actions whose λ-return beats the critic's value
+    (default: the preset's, 0 = off, paper; a deviation)"""
     entropy_weight: float | None = None
     """the actor's entropy weight η (default: the preset's, 3e-4 as the reference code)"""
     num_slots: int | None = None
