@@ -18,6 +18,10 @@ target), uniform random actions, and the run's own policy (mean actions). On the
 4. **actor gradient**: at the oracle's states, the gradient of the imagined discounted reward over H steps
    (actor means after the first step) with respect to the first action, against the oracle's action (cosine),
    and the actor's own mean action against it.
+5. **action ranking**: from the oracle's real contexts, the imagined λ-return R_0 (the run's reward model and
+   critic, as the actor's loss sees it) of three H-step action sequences: the oracle's own next actions
+   (open loop), the actor's samples, and uniform random actions. If the world model does not rank the oracle's
+   actions above the actor's, no actor estimator can find them in imagination.
 
 Prints one JSON object (written also to OUT with the suffix .json) and draws one PNG. Positions are read from
 the state slots' position features (``sold_agent.world_model.state_slots``: 0.1 m per unit).
@@ -36,6 +40,7 @@ import torch
 from sold_agent import envs
 from sold_agent.agent import EpisodeState
 from sold_agent.behavior.imagination import frozen, imagine
+from sold_agent.behavior.returns import lambda_returns
 from sold_agent.train.evaluate import load_agent
 from sold_agent.world_model.state_slots import POSITION_SCALE, WORKSPACE_CENTRE
 from sold_envs.core.scene import TABLE_TOP_Z
@@ -222,6 +227,57 @@ def actor_gradient(agent, episodes: list[dict], context: int, horizon: int) -> d
     }
 
 
+@torch.no_grad()
+def action_ranking(agent, episodes: list[dict], context: int, horizon: int, seed: int) -> dict[str, object]:
+    """From every oracle window of C + H frames: the imagined λ-return R_0 (reward model and critic) of the
+    oracle's next H actions, of the actor's samples and of uniform random actions, all from the same real
+    context; with the oracle's true discounted reward over those H steps for scale."""
+    learn = agent.preset.learn
+    ctx, ctx_acts, oracle_acts, true = [], [], [], []
+    weights = learn.gamma ** np.arange(horizon)
+    for episode in episodes:
+        for s in windows(episode, context + horizon):
+            ctx.append(episode["slots"][s : s + context])
+            ctx_acts.append(episode["actions"][s + 1 : s + context])
+            oracle_acts.append(episode["actions"][s + context : s + context + horizon])
+            true.append(float((weights * episode["rewards"][s + context : s + context + horizon]).sum()))
+    as_tensor = lambda rows: torch.as_tensor(np.stack(rows), device=agent.device)  # noqa: E731
+    ctx_t, acts_t, oracle_t = as_tensor(ctx), as_tensor(ctx_acts), as_tensor(oracle_acts)
+    generator = torch.Generator(device="cpu").manual_seed(seed)
+    random_t = (torch.rand(oracle_t.shape, generator=generator) * 2 - 1).to(agent.device)
+
+    discount = torch.as_tensor(weights, dtype=torch.float32, device=agent.device)
+
+    def value(slots: torch.Tensor) -> tuple[np.ndarray, float]:
+        """-> R_0 per window (B,), and the mean discounted imagined reward over the H steps alone."""
+        rewards = agent.reward(slots, start=context).mean.squeeze(-1)  # (B, H)
+        values = agent.critic(slots, start=context).mean.squeeze(-1)
+        ret = lambda_returns(rewards, values, learn.gamma, learn.lam)[:, 0]
+        return ret.cpu().numpy(), float((rewards * discount).sum(-1).mean())
+
+    agent.eval()
+    returns, reward_sums = {}, {}
+    for name, future in (("oracle", oracle_t), ("random", random_t)):
+        acted = torch.cat([acts_t, future], dim=1)  # (B, C − 1 + H, A)
+        predicted = agent.dynamics.rollout(ctx_t, acted, steps=horizon, num_context=context)
+        returns[name], reward_sums[name] = value(torch.cat([ctx_t, predicted], dim=1))
+    with torch.random.fork_rng(devices=[]):  # the actor's samples from ``seed``, the global stream untouched
+        torch.manual_seed(seed)
+        rollout = imagine(
+            agent.dynamics, agent.actor, ctx_t, acts_t, horizon, learn.actor_window, learn.clamp_actions, pathwise=False
+        )
+    returns["actor"], reward_sums["actor"] = value(rollout.slots)
+    return {
+        "windows": len(true),
+        "oracle_true_discounted_reward": float(np.mean(true)),
+        **{f"imagined_discounted_reward_{name}": r for name, r in reward_sums.items()},
+        **{f"imagined_return_{name}": float(r.mean()) for name, r in returns.items()},
+        "share_oracle_above_actor": float(np.mean(returns["oracle"] > returns["actor"])),
+        "share_oracle_above_random": float(np.mean(returns["oracle"] > returns["random"])),
+        "share_actor_above_random": float(np.mean(returns["actor"] > returns["random"])),
+    }
+
+
 def draw(result: dict, out: Path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -287,6 +343,7 @@ def main() -> None:
             }
             if kind == "oracle":
                 entry["actor_gradient"] = actor_gradient(agent, episodes, c, h)
+                entry["action_ranking"] = action_ranking(agent, episodes, c, h, args.seed)
             result[kind] = entry
             print(f"{kind}: done", flush=True)
     finally:

@@ -540,3 +540,31 @@ def test_a_checkpoint_rebuilds_the_preset_it_was_trained_with():
     assert preset_from_config(old).dynamics == DynamicsConfig(dim=128, heads=4, layers=2, ffn=256)  # older run
     with pytest.raises(ValueError, match="unknown LearnConfig fields"):
         preset_from_config(dict(config, learn={**config["learn"], "bogus": 1}))
+
+
+# ---------------------------------------------------------------- results/state_diagnosis.py's action ranking
+
+
+def test_action_ranking_scores_every_oracle_window_and_repeats():
+    """state_diagnosis.action_ranking: one entry per window of C + H frames, the oracle's true discounted
+    reward by hand, shares in [0, 1], and the same numbers for the same seed."""
+    from results.state_diagnosis import action_ranking
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)  # context 2, horizon 3, γ 0.96
+    rng = np.random.default_rng(0)
+    episodes = [
+        {
+            "slots": rng.normal(size=(8, 3, FEATURES)).astype(np.float32),
+            "actions": rng.uniform(-1, 1, (8, 4)).astype(np.float32),
+            "rewards": np.ones(8, np.float32),
+        }
+        for _ in range(2)
+    ]
+    first = action_ranking(agent, episodes, 2, 3, seed=5)
+    assert first["windows"] == 2 * (8 - 5 + 1)
+    assert first["oracle_true_discounted_reward"] == pytest.approx(1 + 0.96 + 0.96**2)
+    assert all(0.0 <= first[k] <= 1.0 for k in first if k.startswith("share_"))
+    torch.rand(3)  # the global stream elsewhere does not matter
+    assert action_ranking(agent, episodes, 2, 3, seed=5) == first
+    assert action_ranking(agent, episodes, 2, 3, seed=6) != first  # other random and actor actions
