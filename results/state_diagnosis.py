@@ -261,7 +261,8 @@ def action_ranking(agent, episodes: list[dict], context: int, horizon: int, seed
         acted = torch.cat([acts_t, future], dim=1)  # (B, C − 1 + H, A)
         predicted = agent.dynamics.rollout(ctx_t, acted, steps=horizon, num_context=context)
         returns[name], reward_sums[name] = value(torch.cat([ctx_t, predicted], dim=1))
-    with torch.random.fork_rng(devices=[]):  # the actor's samples from ``seed``, the global stream untouched
+    devices = [agent.device] if agent.device.type == "cuda" else []
+    with torch.random.fork_rng(devices=devices):  # the actor's samples from ``seed``; the global streams untouched
         torch.manual_seed(seed)
         rollout = imagine(
             agent.dynamics, agent.actor, ctx_t, acts_t, horizon, learn.actor_window, learn.clamp_actions, pathwise=False

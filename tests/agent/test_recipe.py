@@ -313,6 +313,46 @@ def test_train_step_at_batch_size_one(autoencoder):
     assert {"train/actor_loss", "train/critic_loss", "imagine/lambda_return", "actor/entropy"} <= set(metrics)
 
 
+def test_r15_is_wired_to_the_window_s_own_frames_by_hand(monkeypatch):
+    """In _train_behavior: the target critic reads the real window from frame C − 1, the recorded rewards of
+    frames C .. T − 1 make the λ-returns, and the log-probabilities are of the actions taken at C − 1 .. T − 2.
+    Catches a reward or value shifted by one frame, and the wrong actions."""
+    from test_paper_recipe import FrameIndexModel
+
+    import sold_agent.agent as agent_module
+    from sold_agent.behavior.replay_advantage import replay_log_probs
+
+    torch.manual_seed(0)
+    chosen = preset("debug", "state")  # context 2, horizon 3: T = 5
+    learn = dataclasses.replace(chosen.learn, replay_actor_weight=1.0, actor_window=2)
+    agent = SOLDAgent(dataclasses.replace(chosen, learn=learn), action_dim=4)
+    agent.critic_target.model = FrameIndexModel(10.0)  # v(frame t) = 10 t on slots whose entries are t
+    c, t_len, gamma, lam = 2, 5, learn.gamma, learn.lam
+    slots = torch.arange(t_len, dtype=torch.float32)[None, :, None, None].expand(2, t_len, 3, FEATURES).clone()
+    actions = torch.linspace(-0.9, 0.9, t_len)[None, :, None].expand(2, t_len, 4).clone()  # actions[:, j] = j's
+    rewards = 100.0 + torch.arange(t_len, dtype=torch.float32)[None].expand(2, -1)  # 100 + j on reaching j
+    seen = {}
+
+    def capture(log_probs, advantages):
+        seen["log_probs"], seen["advantages"] = log_probs, advantages
+        return log_probs.sum() * 0.0, {}
+
+    monkeypatch.setattr(agent_module, "replay_actor_loss", capture)
+    with torch.no_grad():  # before the update changes the actor
+        right = replay_log_probs(agent.actor, slots, actions, c, 2)
+        shifted = replay_log_probs(agent.actor, slots, torch.roll(actions, 1, dims=1), c, 2)
+    agent._train_behavior(slots, actions, {}, rewards)
+    # by hand: frames 2, 3, 4 carry rewards 102, 103, 104 and values 20, 30, 40; the actions at frames 1, 2, 3
+    # (values 10, 20, 30) are scored, with R_H := v(4) = 40
+    following, expected = 40.0, []
+    for frame in (4, 3, 2):
+        following = (100.0 + frame) + gamma * ((1 - lam) * 10.0 * frame + lam * following)
+        expected.append(following - 10.0 * (frame - 1))
+    torch.testing.assert_close(seen["advantages"][0], torch.tensor(expected[::-1]))
+    torch.testing.assert_close(seen["log_probs"].detach(), right)
+    assert not torch.allclose(seen["log_probs"].detach(), shifted, atol=1e-3)
+
+
 def test_a_train_step_with_r14_and_r15_logs_both_and_stays_finite():
     """The small preset's imagination (every start, R3; a 2-frame actor window, R6) with REINFORCE (R14) and
     the replay term (R15) in one real update."""
@@ -327,10 +367,13 @@ def test_a_train_step_with_r14_and_r15_logs_both_and_stays_finite():
     assert {"train/actor_replay_loss", "actor/replay_better_share", "train/actor_return_loss"} <= set(metrics)
 
 
-def test_actor_loss_gradients_reach_no_dynamics_reward_or_critic_parameter():
-    """In a real train_step: the actor's backward leaves every other model's gradients as they were."""
+@pytest.mark.parametrize("flags", [{}, {"actor_gradient": "reinforce", "replay_actor_weight": 1.0}])
+def test_actor_loss_gradients_reach_no_dynamics_reward_or_critic_parameter(flags):
+    """In a real train_step: the actor's backward leaves every other model's gradients as they were (the
+    paper's estimator, and R14 with R15)."""
     torch.manual_seed(0)
-    agent = SOLDAgent(preset("debug"), action_dim=4)
+    chosen = preset("debug")
+    agent = SOLDAgent(dataclasses.replace(chosen, learn=dataclasses.replace(chosen.learn, **flags)), action_dim=4)
     real = SOLDAgent._step
     checked = []
 

@@ -281,7 +281,7 @@ class LearnConfig:
             raise ValueError(f"actor_gradient must be one of {list(ACTOR_GRADIENTS)}, got {self.actor_gradient!r}")
         if not self.replay_actor_weight >= 0:  # also refuses nan
             raise ValueError(f"replay_actor_weight must be >= 0, got {self.replay_actor_weight}")
-        if self.entropy < 0:
+        if not self.entropy >= 0:  # also refuses nan
             raise ValueError(f"the entropy weight must be >= 0, got {self.entropy}")
         if self.autoencoder == "cnn" and self.cached_slots:
             raise ValueError("the slot cache needs a frozen SAVi; the CNN autoencoder is trained online")

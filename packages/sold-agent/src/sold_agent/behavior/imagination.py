@@ -25,7 +25,7 @@ def frozen(*modules: nn.Module):
 
 @dataclass
 class Rollout:
-    slots: torch.Tensor  # (B, C + H, N, D): the context, then the imagined frames (with gradients)
+    slots: torch.Tensor  # (B, C + H, N, D): the context, then the imagined frames (with gradients, unless R14)
     actions: torch.Tensor  # (B, H, A) imagined actions as the dynamics got them, at frames C − 1 .. C + H − 2
     entropies: torch.Tensor  # (B, H)
     samples: torch.Tensor  # (B, H, A) the actor's samples before R10's clip (= actions without it)

@@ -2,10 +2,11 @@
 
 On a real replay window the λ-return of the recorded rewards, bootstrapped with the target critic, is compared
 with the critic's value of the state the action was taken in; where the recorded action sequence did better
-than the current policy is expected to (advantage > 0), the actor raises its log-probability. This is the
-binary filter of Critic Regularized Regression (Wang et al., NeurIPS 2020, "CRR": weight 1[A > 0]), applied to
-the replay next to the imagined actor loss. With R13's oracle episodes in the replay it pulls the actor towards
-the oracle's actions wherever the critic says they are better than its own; elsewhere it is self-imitation.
+than the current policy is expected to (advantage > 0), the actor raises its log-probability. This is
+self-imitation learning (Oh et al., ICML 2018: the return of the recorded sequence against V, weighted by
+max(0, R − V)) with the binary weight 1[A > 0] of Critic Regularized Regression (Wang et al., NeurIPS 2020),
+whose advantage comes from a learned Q instead. With R13's oracle episodes in the replay it pulls the actor
+towards the oracle's actions wherever the critic says they beat its own; elsewhere it is self-imitation.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ def replay_log_probs(
     actor: nn.Module, slots: torch.Tensor, actions: torch.Tensor, context: int, window: int
 ) -> torch.Tensor:
     """slots (B, T, N, D), actions (B, T, A) with actions[:, j] leading to frame j. -> (B, T − C) log π of the
-    recorded action at each frame t = C − 1 .. T − 2 given the history up to t, as the actor sees it when
-    acting: all of it, or its last ``window`` frames (R6)."""
+    recorded action at each frame t = C − 1 .. T − 2 given the window's frames up to t, as imagination shows
+    them to the actor: all of them, or the last ``window`` (R6)."""
     t_len = slots.shape[1]
     taken = actions[:, context:]  # (B, K, A): the actions taken at frames C − 1 .. T − 2
     if window <= 0:  # the SAT is block-causal over steps: step t's output sees frames 0 .. t only
@@ -46,4 +47,8 @@ def replay_actor_loss(log_probs: torch.Tensor, advantages: torch.Tensor) -> tupl
     """L = −mean(1[A > 0]·log π(a_recorded)) over every (row, frame) of log_probs, advantages (B, K)."""
     better = (advantages.detach() > 0).float()
     loss = -(better * log_probs).mean()
-    return loss, {"train/actor_replay_loss": loss.item(), "actor/replay_better_share": better.mean().item()}
+    return loss, {
+        "train/actor_replay_loss": loss.item(),
+        "actor/replay_better_share": better.mean().item(),
+        "actor/replay_advantage": advantages.detach().mean().item(),
+    }
