@@ -12,8 +12,8 @@ are 100-episode evaluations themselves. Several runs of one method and task are 
 order of their folders, and each has a row in the list of runs below the table. Variants of a method (runs
 whose configs differ, labelled by ``results.collect.label_variants``) share its column; the list of runs keeps
 their labels, and a cell of a run with R12's scripted seed episodes is marked ``†``, one with R13's oracle episodes
-after the seeds ``‡``. Never paper-scale: the
-caption says so and names the preset, steps, wall time and hardware of every run.
+after the seeds ``‡``, one whose actor imitated replayed actions (R15) ``§``. Never paper-scale: the caption
+says so and names the preset, steps, wall time and hardware of every run.
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ METHOD_ORDER = ("random", "sold-state", "sold", "sold-mask-supervised", "scripte
 ESTIMATE = "*"  # a cell from the in-training evaluations, not a 100-episode `evaluate`
 SCRIPTED_SEEDS = "†"  # a run whose seed episodes mixed in the env's scripted oracle (sold-agent's R12)
 ORACLE_EPISODES = "‡"  # a run whose training episodes after the seeds mixed in the oracle (sold-agent's R13)
+REPLAY_IMITATION = "§"  # a run whose actor also imitated replayed actions that beat its value (sold-agent's R15)
 
 
 def scripted_seeds(run: Run) -> bool:
@@ -56,6 +57,13 @@ def oracle_every(run: Run) -> int:
     0: never, as in every run from before R13)."""
     loop = (run.info.config or {}).get("loop") or {}
     return int(loop.get("scripted_every", 0) or 0)
+
+
+def replay_imitation(run: Run) -> bool:
+    """R15: whether the run's actor loss had the replay term (``learn.replay_actor_weight`` > 0; runs from
+    before R15 record none and had none)."""
+    learn = (run.info.config or {}).get("learn") or {}
+    return float(learn.get("replay_actor_weight", 0.0) or 0.0) > 0
 
 
 @dataclass
@@ -73,6 +81,7 @@ class Score:
             return "no score"
         marks = ("" if self.from_evaluate else ESTIMATE) + (SCRIPTED_SEEDS if scripted_seeds(self.run) else "")
         marks += ORACLE_EPISODES if oracle_every(self.run) else ""
+        marks += REPLAY_IMITATION if replay_imitation(self.run) else ""
         return f"{self.success:.0f}" + marks
 
 
@@ -183,6 +192,8 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         f"{SCRIPTED_SEEDS}: the run's seed episodes mixed in the scripted oracle (sold-agent's R12, a deviation "
         f"from the paper's random seed steps). {ORACLE_EPISODES}: the oracle also played every Nth training "
         "episode after the seeds (sold-agent's R13, a deviation from the paper). "
+        f"{REPLAY_IMITATION}: the actor also imitated replayed actions whose return beat its critic's value "
+        "(sold-agent's R15, a deviation from the paper; with ‡ these include the oracle's). "
         "Several runs in one cell are in the order of the runs below.",
         "",
         "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",

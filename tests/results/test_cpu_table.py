@@ -38,6 +38,8 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     _evaluate(make_run(runs, "sold-state", groups, 0, 10.0, budget=30_000, every=10_000, config=r12), 61)
     r13 = {"loop": {"seed_policy": "thirds", "seed_steps": 3000, "scripted_every": 3}}  # oracle episodes after
     _evaluate(make_run(runs, "sold-state", push, 1, 10.0, budget=30_000, every=10_000, config=r13), 12)
+    r15 = {**r13, "learn": {"replay_actor_weight": 1.0}}  # and the actor imitating replayed actions
+    _evaluate(make_run(runs, "sold-state", push, 2, 10.0, budget=30_000, every=10_000, config=r15), 31)
     out = tmp_path / "table"
     assert main([str(runs), "--out", str(out)]) == 0
     markdown = out.with_suffix(".md").read_text()
@@ -46,11 +48,12 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     assert header == "| Task | `random` | `sold-state` | `scripted-oracle` | `dreamerv3` |"
     rows = {line.split(" | ")[0][2:]: line for line in markdown.splitlines() if line.startswith("| ")}
     assert rows["Reach-Specific"] == "| Reach-Specific | 1 | 73 | 100 | 2 |"
-    assert rows["Push-Specific"] == "| Push-Specific | – | 20* / 12†‡ | – | – |"
+    assert rows["Push-Specific"] == "| Push-Specific | – | 20* / 12†‡ / 31†‡§ | – | – |"
     assert rows["Reach-Distinct"] == "| Reach-Distinct | – | 30* | – | – |"
     assert rows["Reach-Distinct-Groups"] == "| Reach-Distinct-Groups | – | 61† | – | – |"
     assert "†: the run's seed episodes mixed in the scripted oracle" in markdown
     assert "‡: the oracle also played every Nth training episode after the seeds" in markdown
+    assert "§: the actor also imitated replayed actions" in markdown
     table = list(csv.DictReader(open(out.with_suffix(".csv"))))
     evaluated_row = next(r for r in table if r["method"] == "sold-state" and r["env_id"] == reach)
     assert evaluated_row["episodes"] == "100" and evaluated_row["from_evaluate"] == "True"
