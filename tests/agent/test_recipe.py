@@ -611,3 +611,28 @@ def test_action_ranking_scores_every_oracle_window_and_repeats():
     torch.rand(3)  # the global stream elsewhere does not matter
     assert action_ranking(agent, episodes, 2, 3, seed=5) == first
     assert action_ranking(agent, episodes, 2, 3, seed=6) != first  # other random and actor actions
+
+
+def test_actor_variance_arms_leave_the_run_s_agent_as_it_was_and_score_every_few_updates():
+    """results/actor_variance.py: each arm trains a copy (the loaded agent is shared by the arms), sets its
+    estimator and starts, and scores at update 0, every ``every`` and at the end."""
+    from results.actor_variance import run_arm, windows_pool
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)  # windows of context 2 + horizon 3
+    rng = np.random.default_rng(0)
+    episodes = [
+        {
+            "slots": rng.normal(size=(8, 3, FEATURES)).astype(np.float32),
+            "actions": rng.uniform(-1, 1, (8, 4)).astype(np.float32),
+            "rewards": np.ones(8, np.float32),
+        }
+        for _ in range(2)
+    ]
+    pool = windows_pool(episodes, 5)
+    assert pool[0].shape == (2 * 4, 5, 3, FEATURES) and pool[1].shape == (8, 5, 4)
+    before = {k: v.clone() for k, v in agent.actor.state_dict().items()}
+    rows = run_arm(agent, "reinforce-16", pool, episodes, updates=3, every=2, seed=1)
+    assert [r["update"] for r in rows] == [0, 2, 3] and rows[0]["arm"] == "reinforce-16"
+    assert all(torch.equal(v, agent.actor.state_dict()[k]) for k, v in before.items())
+    assert agent.preset.learn.actor_gradient == "dynamics"
