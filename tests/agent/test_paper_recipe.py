@@ -137,7 +137,7 @@ def test_the_critic_learns_the_lambda_return_of_the_state_it_is_given_by_hand(pa
     c, h, gamma = chosen.learn.context, chosen.learn.horizon, chosen.learn.gamma
     seen = {}
 
-    def fake_imagine(dynamics, actor, context, actions, horizon, *args):
+    def fake_imagine(dynamics, actor, context, actions, horizon, *args, **kwargs):
         seen["horizon"], seen["context"] = horizon, context.shape[1]
         b, _, n, d = context.shape
         frames = torch.arange(c + horizon, dtype=torch.float32)[None, :, None, None].expand(b, -1, n, d)
