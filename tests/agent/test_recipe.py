@@ -588,6 +588,19 @@ def test_a_checkpoint_rebuilds_the_preset_it_was_trained_with():
 # ---------------------------------------------------------------- results/state_diagnosis.py's action ranking
 
 
+def played_episodes(count: int = 2, frames: int = 8) -> list[dict]:
+    """Episodes as state_diagnosis.play returns them: slots (T, 3, F), actions (T, 4), rewards 1 (T,)."""
+    rng = np.random.default_rng(0)
+    return [
+        {
+            "slots": rng.normal(size=(frames, 3, FEATURES)).astype(np.float32),
+            "actions": rng.uniform(-1, 1, (frames, 4)).astype(np.float32),
+            "rewards": np.ones(frames, np.float32),
+        }
+        for _ in range(count)
+    ]
+
+
 def test_action_ranking_scores_every_oracle_window_and_repeats():
     """state_diagnosis.action_ranking: one entry per window of C + H frames, the oracle's true discounted
     reward by hand, shares in [0, 1], and the same numbers for the same seed."""
@@ -595,15 +608,7 @@ def test_action_ranking_scores_every_oracle_window_and_repeats():
 
     torch.manual_seed(0)
     agent = SOLDAgent(preset("debug", "state"), action_dim=4)  # context 2, horizon 3, γ 0.96
-    rng = np.random.default_rng(0)
-    episodes = [
-        {
-            "slots": rng.normal(size=(8, 3, FEATURES)).astype(np.float32),
-            "actions": rng.uniform(-1, 1, (8, 4)).astype(np.float32),
-            "rewards": np.ones(8, np.float32),
-        }
-        for _ in range(2)
-    ]
+    episodes = played_episodes()
     first = action_ranking(agent, episodes, 2, 3, seed=5)
     assert first["windows"] == 2 * (8 - 5 + 1)
     assert first["oracle_true_discounted_reward"] == pytest.approx(1 + 0.96 + 0.96**2)
@@ -620,15 +625,7 @@ def test_actor_variance_arms_leave_the_run_s_agent_as_it_was_and_score_every_few
 
     torch.manual_seed(0)
     agent = SOLDAgent(preset("debug", "state"), action_dim=4)  # windows of context 2 + horizon 3
-    rng = np.random.default_rng(0)
-    episodes = [
-        {
-            "slots": rng.normal(size=(8, 3, FEATURES)).astype(np.float32),
-            "actions": rng.uniform(-1, 1, (8, 4)).astype(np.float32),
-            "rewards": np.ones(8, np.float32),
-        }
-        for _ in range(2)
-    ]
+    episodes = played_episodes()
     pool = windows_pool(episodes, 5)
     assert pool[0].shape == (2 * 4, 5, 3, FEATURES) and pool[1].shape == (8, 5, 4)
     before = {k: v.clone() for k, v in agent.actor.state_dict().items()}

@@ -181,6 +181,18 @@ def _config(run: TrainRun, chosen: Any) -> dict[str, Any]:
     return config
 
 
+def _one_of(flag: str, value: Any, allowed: Any) -> Any:
+    if value not in allowed:
+        raise ValueError(f"{flag} must be one of {list(allowed)}, got {value!r}")
+    return value
+
+
+def _weight(flag: str, value: float) -> float:
+    if not value >= 0:  # also refuses nan
+        raise ValueError(f"{flag} must be >= 0, got {value}")
+    return value
+
+
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
     """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13), --actor-gradient (R14),
     --replay-actor-weight (R15), --entropy-weight and --num-slots (S6) applied where given, checked."""
@@ -191,9 +203,7 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
 
     loop = chosen.loop
     if run.seed_policy is not None:
-        if run.seed_policy not in POLICIES:
-            raise ValueError(f"--seed-policy must be one of {list(POLICIES)}, got {run.seed_policy!r}")
-        loop = dataclasses.replace(loop, seed_policy=run.seed_policy)
+        loop = dataclasses.replace(loop, seed_policy=_one_of("--seed-policy", run.seed_policy, POLICIES))
     if run.seed_steps is not None:
         if run.seed_steps < 0:
             raise ValueError(f"--seed-steps must be >= 0, got {run.seed_steps}")
@@ -207,17 +217,14 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
         loop = dataclasses.replace(loop, scripted_every=run.scripted_every)
     learn = chosen.learn
     if run.actor_gradient is not None:
-        if run.actor_gradient not in ACTOR_GRADIENTS:
-            raise ValueError(f"--actor-gradient must be one of {list(ACTOR_GRADIENTS)}, got {run.actor_gradient!r}")
-        learn = dataclasses.replace(learn, actor_gradient=run.actor_gradient)
+        gradient = _one_of("--actor-gradient", run.actor_gradient, ACTOR_GRADIENTS)
+        learn = dataclasses.replace(learn, actor_gradient=gradient)
     if run.entropy_weight is not None:
-        if not run.entropy_weight >= 0:  # also refuses nan
-            raise ValueError(f"--entropy-weight must be >= 0, got {run.entropy_weight}")
-        learn = dataclasses.replace(learn, entropy=run.entropy_weight)
+        learn = dataclasses.replace(learn, entropy=_weight("--entropy-weight", run.entropy_weight))
     if run.replay_actor_weight is not None:
-        if not run.replay_actor_weight >= 0:
-            raise ValueError(f"--replay-actor-weight must be >= 0, got {run.replay_actor_weight}")
-        learn = dataclasses.replace(learn, replay_actor_weight=run.replay_actor_weight)
+        learn = dataclasses.replace(
+            learn, replay_actor_weight=_weight("--replay-actor-weight", run.replay_actor_weight)
+        )
     savi = chosen.savi
     if run.num_slots is not None:
         if run.autoencoder != "savi":
