@@ -148,7 +148,7 @@ def test_reinforce_imagination_keeps_the_dynamics_out_of_the_graph():
     first = agent.actor(context, start=1)
     assert torch.allclose(score.log_probs[:, 0], first.log_prob(score.samples[:, None, 0])[:, 0])
     path = imagine(agent.dynamics, agent.actor, context, acted, 3)
-    assert path.slots.requires_grad and path.samples.requires_grad
+    assert path.slots.requires_grad and path.samples.requires_grad and path.log_probs is None
 
 
 def test_r15_replay_advantages_and_loss_by_hand():

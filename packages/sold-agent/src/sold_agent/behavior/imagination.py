@@ -29,7 +29,7 @@ class Rollout:
     actions: torch.Tensor  # (B, H, A) imagined actions as the dynamics got them, at frames C − 1 .. C + H − 2
     entropies: torch.Tensor  # (B, H)
     samples: torch.Tensor  # (B, H, A) the actor's samples before R10's clip (= actions without it)
-    log_probs: torch.Tensor  # (B, H) log π(sample_k | history) with gradients to the actor only (R14)
+    log_probs: torch.Tensor | None  # (B, H) log π(sample_k | history), actor gradients only; R14 only, else None
 
 
 def imagine(
@@ -59,11 +59,12 @@ def imagine(
         sample = dist.rsample() if pathwise else dist.sample()  # (B, 1, A), unclamped (reference)
         action = sample.clamp(-1.0, 1.0) if clamp_actions else sample
         entropies.append(dist.entropy()[:, 0])
-        log_probs.append(dist.log_prob(sample.detach())[:, 0])
+        if not pathwise:  # only the score function reads them
+            log_probs.append(dist.log_prob(sample.detach())[:, 0])
         taken.append(action[:, 0])
         samples.append(sample[:, 0])
         acted = torch.cat([acted, action], dim=1)
         with torch.set_grad_enabled(pathwise and torch.is_grad_enabled()):
             z = torch.cat([z, dynamics.rollout(z, acted, steps=1, num_context=z.shape[1])], dim=1)
     stack = lambda items: torch.stack(items, 1)  # noqa: E731
-    return Rollout(z, stack(taken), stack(entropies), stack(samples), stack(log_probs))
+    return Rollout(z, stack(taken), stack(entropies), stack(samples), None if pathwise else stack(log_probs))
