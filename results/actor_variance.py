@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from results.imagined_vs_real import imagined_vs_real
 from results.state_diagnosis import KINDS, action_ranking, play
 from sold_agent import envs
 from sold_agent.train.evaluate import load_agent
@@ -48,7 +49,21 @@ def windows_pool(episodes: list[dict], length: int) -> tuple[torch.Tensor, torch
     return torch.as_tensor(np.stack(slots)), torch.as_tensor(np.stack(actions))
 
 
-def run_arm(base, name: str, pool, oracle_episodes, updates: int, every: int, seed: int) -> list[dict]:
+def real_play(agent, env, episodes: int, seed: int) -> dict[str, float]:
+    """The actor's own episodes in the real env (eval mode, seeds ``seed`` ..): final-step success share and
+    mean return; empty when ``episodes`` is 0."""
+    if episodes == 0:
+        return {}
+    played = [play(agent, env, "policy", seed + e) for e in range(episodes)]
+    return {
+        "real_success": float(np.mean([p["success"] for p in played])),
+        "real_return": float(np.mean([p["rewards"].sum() for p in played])),
+    }
+
+
+def run_arm(base, name: str, pool, oracle_episodes, updates: int, every: int, seed: int, extra=None) -> list[dict]:
+    """One arm; ``extra(agent) -> dict`` adds scores from the real env at each checkpoint (drawing no numbers
+    from the arm's stream)."""
     gradient, starts = ARMS[name]
     agent = copy.deepcopy(base)
     learn = dataclasses.replace(agent.preset.learn, actor_gradient=gradient, imagine_starts=starts)
@@ -62,6 +77,9 @@ def run_arm(base, name: str, pool, oracle_episodes, updates: int, every: int, se
         if update % every == 0 or update == updates:
             agent.eval()
             score = action_ranking(agent, oracle_episodes, c, h, seed)
+            if extra is not None:
+                with torch.random.fork_rng(devices=[]):
+                    score.update(extra(agent))
             rows.append({"arm": name, "update": update, "cpu_seconds": round(time.process_time() - cpu0, 1), **score})
             print(json.dumps(rows[-1]), flush=True)
         if update == updates:
@@ -107,10 +125,13 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=50)
     parser.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS))
     parser.add_argument("--seed", type=int, default=8_000_000)
+    parser.add_argument("--play", type=int, default=0, help="the actor's real episodes at each score (0: none)")
+    parser.add_argument("--reality-stride", type=int, default=0,
+                        help="replay every K-th oracle window's imagined actions in the env (0: none)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("actor_variance.json"))
     args = parser.parse_args()
-    if args.episodes < 1 or args.updates < 1 or args.every < 1:
-        raise SystemExit("--episodes, --updates and --every must be >= 1")
+    if args.episodes < 1 or args.updates < 1 or args.every < 1 or min(args.play, args.reality_stride) < 0:
+        raise SystemExit("--episodes, --updates and --every must be >= 1, --play and --reality-stride >= 0")
     torch.manual_seed(args.seed)
     agent, config = load_agent(args.run)
     if config["learn"]["autoencoder"] != "state":
@@ -120,13 +141,23 @@ def main() -> None:
     try:
         played = {k: [play(agent, env, k, args.seed + 1000 * i + e) for e in range(args.episodes)]
                   for i, k in enumerate(KINDS)}  # fmt: skip
+        pool = windows_pool([e for k in KINDS for e in played[k]], agent.preset.learn.seq_len)
+        oracle_seeds = [args.seed + e for e in range(args.episodes)]  # KINDS[0] is the oracle
+
+        def extra(arm_agent) -> dict:
+            score = real_play(arm_agent, env, args.play, args.seed + 500_000)
+            if args.reality_stride > 0:
+                score.update(imagined_vs_real(arm_agent, env, played["oracle"], oracle_seeds, args.reality_stride,
+                                              args.seed))  # fmt: skip
+            return score
+
+        rows = []
+        for name in args.arms:
+            rows += run_arm(agent, name, pool, played["oracle"], args.updates, args.every, args.seed, extra)
+            record = {"run": str(args.run), "step": config["step"], "rows": rows}
+            args.out.write_text(json.dumps(record, indent=1) + "\n")
     finally:
         env.close()
-    pool = windows_pool([e for k in KINDS for e in played[k]], agent.preset.learn.seq_len)
-    rows = []
-    for name in args.arms:
-        rows += run_arm(agent, name, pool, played["oracle"], args.updates, args.every, args.seed)
-        args.out.write_text(json.dumps({"run": str(args.run), "step": config["step"], "rows": rows}, indent=1) + "\n")
     draw(rows, args.out.with_suffix(".png"))
 
 

@@ -101,6 +101,7 @@ ADDED_LATER = {
     "savi.slot_gradient": '"full"',
     "loop.seed_policy": '"random"',
     "loop.scripted_every": "0",
+    "loop.handoff_every": "0",
     "learn.actor_gradient": '"dynamics"',
     "learn.replay_actor_weight": "0.0",
 }

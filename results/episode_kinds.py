@@ -1,11 +1,13 @@
 """A sold-agent run's training episodes by what played them: the seed steps' kinds (R12: random, scripted,
-mixed), the env's oracle after the seeds (R13: scripted, mixed) and the actor, per block of episodes.
+mixed), the env's oracle after the seeds (R13: scripted, mixed), R16's hand-off episodes (the oracle first,
+then the actor) and the actor, per block of episodes.
 
     python results/episode_kinds.py runs/state-push-r13 --per 100 [--out kinds.json]
 
 Needs the agent's venv: the kinds come from ``sold_agent.data.collect``, the rules the run played by, read
-from its run.json (``loop.seed_steps``, ``loop.seed_policy``, ``loop.scripted_every``). Success and return
-of the actor's own episodes are what a table of training episodes should show; the oracle's would flatter it.
+from its run.json (``loop.seed_steps``, ``loop.seed_policy``, ``loop.scripted_every``, ``loop.handoff_every``).
+Success and return of the actor's own episodes are what a table of training episodes should show; the
+oracle's would flatter it.
 Prints a markdown table; ``--out`` writes the same as JSON.
 """
 
@@ -26,11 +28,16 @@ def kinds_of(config: dict[str, Any], episode_length: int, count: int) -> list[st
     ``episode_length`` agent steps, as run.json records it): the seed kind while the episode starts inside
     the seed steps, else R13's oracle kind where it applies, else 'actor'."""
     loop = config.get("loop") or {}
-    rules = (int(loop.get("seed_steps", 0)), loop.get("seed_policy", "random"), int(loop.get("scripted_every", 0) or 0))
+    rules = (
+        int(loop.get("seed_steps", 0)),
+        loop.get("seed_policy", "random"),
+        int(loop.get("scripted_every", 0) or 0),
+        int(loop.get("handoff_every", 0) or 0),  # R16: 'handoff' episodes, the oracle first, then the actor
+    )
     kinds = []
     for k in range(count):
         role, kind = episode_player(k, k * episode_length, *rules)
-        kinds.append("actor" if role == "actor" else f"{role} {kind}")
+        kinds.append(role if kind is None else f"{role} {kind}")
     return kinds
 
 

@@ -618,6 +618,50 @@ def test_action_ranking_scores_every_oracle_window_and_repeats():
     assert action_ranking(agent, episodes, 2, 3, seed=6) != first  # other random and actor actions
 
 
+def test_imagined_vs_real_replays_recorded_episodes_exactly_and_scores_every_stride_th_window():
+    """results/imagined_vs_real.py on real Reach-Specific episodes of the oracle: the recorded actions replayed
+    from the seed give back the recorded rewards and slots; a wrong record is refused; one row per
+    ``stride``-th window, the recorded actions' real value by hand, and the same numbers for the same seed."""
+    from results.actor_variance import real_play
+    from results.imagined_vs_real import imagined_vs_real, replay_then_play
+    from results.state_diagnosis import play
+    from sold_agent import envs
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)  # context 2, horizon 3, γ 0.96
+    env = envs.make_env("SOLD/ReachSpecific-v0")
+    try:
+        agent.attach_env(env)
+        seeds = [9_000_001, 9_000_002]
+        episodes = [play(agent, env, "oracle", seed) for seed in seeds]
+        episode, frames = episodes[0], len(episodes[0]["slots"])
+        real, slots = replay_then_play(
+            agent, env, seeds[0], episode["actions"], episode["rewards"], 6, episode["actions"][7:10]
+        )
+        np.testing.assert_allclose(real, episode["rewards"][7:10], atol=1e-6)
+        np.testing.assert_allclose(slots, episode["slots"][7:10], atol=1e-6)
+        wrong = episode["rewards"].copy()
+        wrong[3] += 0.5
+        with pytest.raises(RuntimeError, match="diverged at step 3"):
+            replay_then_play(agent, env, seeds[0], episode["actions"], wrong, 6, episode["actions"][7:10])
+        first = imagined_vs_real(agent, env, episodes, seeds, stride=5, seed=3)
+        again = imagined_vs_real(agent, env, episodes, seeds, stride=5, seed=3)
+        own = real_play(agent, env, 2, 9_000_003)  # actor_variance --play: the actor's real episodes
+        assert real_play(agent, env, 0, 9_000_003) == {} and 0.0 <= own["real_success"] <= 1.0
+        assert own["real_return"] == pytest.approx(
+            np.mean([play(agent, env, "policy", 9_000_003 + e)["rewards"].sum() for e in range(2)])
+        )
+    finally:
+        env.close()
+    starts = range(0, frames - 5 + 1, 5)
+    assert first["reality_windows"] == 2 * len(starts)
+    weights = 0.96 ** np.arange(3)
+    by_hand = np.mean([(weights * e["rewards"][s + 2 : s + 5]).sum() for e in episodes for s in starts])
+    assert first["recorded_real"] == pytest.approx(by_hand, rel=1e-5)
+    assert first == again and all(np.isfinite(v) for v in first.values())
+    assert 0.0 <= first["share_fooled"] <= 1.0 and first["actor_final_gripper_error_cm"] >= 0.0
+
+
 def test_actor_variance_arms_leave_the_run_s_agent_as_it_was_and_score_every_few_updates():
     """results/actor_variance.py: each arm trains a copy (the loaded agent is shared by the arms), sets its
     estimator and starts, and scores at update 0, every ``every`` and at the end."""

@@ -636,6 +636,84 @@ def test_r13_the_oracle_plays_every_nth_episode_after_the_seeds_and_resumes_exac
     assert rows["actor"]["return"] == pytest.approx(sum(episodes[k]["return"] for k in (2, 4, 6)) / 3)
 
 
+def test_r16_handoff_players_and_steps_by_hand():
+    import numpy as np
+
+    from sold_agent.data.collect import episode_player, handoff_steps
+
+    rules = (50, "random", 3)  # 50 seed steps of 25-step episodes, R13 every third episode
+    played = [episode_player(k, 25 * k, *rules, 2) for k in range(8)]
+    assert played == [
+        ("seed", "random"),
+        ("seed", "random"),
+        ("oracle", "scripted"),  # R13 first: k % 3 == 2
+        ("handoff", None),  # then R16 where k % 2 == 1
+        ("actor", None),
+        ("oracle", "mixed"),  # k = 5: R16's index too, but R13 has it
+        ("actor", None),
+        ("handoff", None),
+    ]
+    assert [episode_player(k, 25 * k, *rules) for k in range(8)] == [
+        episode_player(k, 25 * k, *rules, 0) for k in range(8)
+    ]
+    with pytest.raises(ValueError, match="handoff_every must be >= 0"):
+        episode_player(3, 75, 50, "random", 0, -1)
+    draws = [handoff_steps(np.random.default_rng(k), 50) for k in range(400)]
+    assert min(draws) == 0 and max(draws) == 25  # uniform on 0 .. half the episode, both ends included
+    assert handoff_steps(np.random.default_rng(7), 50) == handoff_steps(np.random.default_rng(7), 50)
+
+
+def test_r16_handoff_episodes_start_with_the_oracle_then_the_actor_and_resume_exactly(tmp_path):
+    """R16 (--handoff-every 2): after the seed steps, episodes 3, 5, 7 begin with the oracle's actions for a
+    drawn number of steps (at most half of the 25), then the actor's samples; the other episodes have no
+    oracle prefix. Checked by replaying the run's envs and its oracle on the recorded actions."""
+    import numpy as np
+
+    from sold_agent import envs
+    from sold_agent.config import LoopConfig
+    from sold_agent.train.loop import _legacy_config
+
+    with pytest.raises(ValueError, match="--handoff-every must be >= 0"):
+        train(run(tmp_path / "bad", None, autoencoder="state", handoff_every=-1))
+    with pytest.raises(ValueError, match="handoff_every must be >= 0"):
+        LoopConfig(handoff_every=-2)
+    assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["handoff_every"] == 0
+    out = tmp_path / "r16"
+    train(run(out, None, autoencoder="state", steps=200, seed_steps=50, handoff_every=2))
+    assert json.loads((out / "config.json").read_text())["loop"]["handoff_every"] == 2
+    actions = np.asarray(torch.load(out / "checkpoints" / "latest.pt", weights_only=True)["replay"]["arrays"]["action"])
+    env = envs.make_env(ENV)
+    oracle = envs.scripted_policy(env)
+    low, high = env.action_space.low, env.action_space.high
+    leads = []  # per episode: how many first actions are the oracle's
+    try:
+        for e in range(8):
+            _, info = env.reset(seed=0 if e == 0 else None)
+            oracle.reset()
+            lead, following = 0, True
+            for j in range(25):
+                taken = actions[26 * e + 1 + j]  # row 0 of each episode: its first frame's zero action
+                advice = np.clip(np.asarray(oracle(info), np.float64), low, high).astype(np.float32)
+                following = following and np.array_equal(taken, advice)
+                lead += following
+                _, _, _, _, info = env.step(taken)
+            leads.append(lead)
+    finally:
+        env.close()
+    assert [leads[k] for k in (0, 1, 2, 4, 6)] == [0] * 5  # seeds (random) and the actor's own
+    assert all(0 <= leads[k] <= 12 for k in (3, 5, 7)) and max(leads[k] for k in (3, 5, 7)) > 0
+    assert any(0 < leads[k] < 25 for k in (3, 5, 7))  # ... and then the actor, not the oracle, finishes
+    episodes = records(out, "episodes.jsonl")
+    split = tmp_path / "split"
+    train(run(split, None, autoencoder="state", steps=100, seed_steps=50, handoff_every=2))
+    train(run(split, None, autoencoder="state", steps=200, seed_steps=50, handoff_every=2, resume=True))
+    assert records(split, "episodes.jsonl") == episodes
+    from results.episode_kinds import summary
+
+    assert {row["kind"]: row["n"] for row in summary(out, per=8)} == {"seed random": 2, "actor": 3, "handoff": 3}
+    _a_checkpoint_without_resumes(tmp_path, "loop.handoff_every", {"handoff_every": 2})
+
+
 def _a_checkpoint_without_resumes(tmp_path, entry: str, changed: dict) -> None:
     """A state run's checkpoint written before ``entry`` (dotted, e.g. ``loop.scripted_every``) existed
     resumes as its old behaviour, and a resume that sets the entry otherwise is refused as a different

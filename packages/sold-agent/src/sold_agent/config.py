@@ -306,6 +306,12 @@ class LoopConfig:
     # k % N == N - 1) is played by the env's oracle, scripted and mixed in turn, so that on-target and goal
     # states keep entering the replay while the actor learns (0: never, paper)
     scripted_every: int = 0
+    # R16 (ours, off in every preset): after the seed steps, every N-th episode that the actor would play
+    # (index k with k % N == N - 1, R13's own episodes aside) starts with the env's oracle for a number of
+    # steps drawn uniformly from 0 .. half the episode, then the actor takes over: the actor's own actions at
+    # the states on the way to the goal enter the replay, where imagination from those states rated them far
+    # above what they really earn (0: never, paper)
+    handoff_every: int = 0
     train_every: int = 25  # agent steps between update rounds
     updates: int = 2  # updates per round
     eval_every: int = 1_500  # agent steps, evaluated at the next episode boundary, including step 0
@@ -329,6 +335,8 @@ class LoopConfig:
             raise ValueError(f"scripted_every must be 0 (off) or >= 2, got {self.scripted_every}")
         if self.seed_steps < 0:
             raise ValueError(f"seed_steps must be >= 0, got {self.seed_steps}")
+        if self.handoff_every < 0:
+            raise ValueError(f"handoff_every must be >= 0 (0: off), got {self.handoff_every}")
 
 
 @dataclass(frozen=True)

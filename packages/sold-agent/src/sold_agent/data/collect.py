@@ -61,14 +61,32 @@ def oracle_episode_kind(index: int, every: int) -> str | None:
     return ("scripted", "mixed")[(index // every) % 2]
 
 
-def episode_player(index: int, start_step: int, seed_steps: int, seed_policy: str, every: int) -> tuple[str, str | None]:
+HANDOFF_SHARE = 0.5  # R16: the oracle plays at most this share of a hand-off episode's steps
+
+
+def episode_player(
+    index: int, start_step: int, seed_steps: int, seed_policy: str, every: int, handoff_every: int = 0
+) -> tuple[str, str | None]:
     """Who plays episode ``index`` (0-based) of a train run, which starts at agent step ``start_step``:
     ('seed', kind) while it starts inside the seed steps (R12's kinds; 'random' without R12), ('oracle',
-    'scripted' | 'mixed') where R13 gives it to the oracle, else ('actor', None)."""
+    'scripted' | 'mixed') where R13 gives it to the oracle, ('handoff', None) where R16 lets the oracle
+    start it (``index % handoff_every == handoff_every - 1``), else ('actor', None)."""
     if start_step < seed_steps:
         return "seed", episode_kind(seed_policy, index)
     kind = oracle_episode_kind(index, every)
-    return ("oracle", kind) if kind else ("actor", None)
+    if kind:
+        return "oracle", kind
+    if handoff_every < 0:
+        raise ValueError(f"handoff_every must be >= 0, got {handoff_every}")
+    if handoff_every and index % handoff_every == handoff_every - 1:
+        return "handoff", None
+    return "actor", None
+
+
+def handoff_steps(rng: np.random.Generator, episode_length: int) -> int:
+    """R16: how many first steps of a hand-off episode the oracle plays, uniform on 0 .. HANDOFF_SHARE of
+    ``episode_length`` (agent steps), one draw from ``rng``."""
+    return int(rng.integers(0, int(HANDOFF_SHARE * episode_length) + 1))
 
 
 def scripted_action(

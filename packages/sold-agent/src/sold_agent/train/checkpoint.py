@@ -167,6 +167,7 @@ LEGACY_DEFAULTS = {
     "loop.pretrain_frames": 0,  # train runs: pre-training data was counted in episodes only
     "loop.seed_policy": "random",  # train runs: seed steps were random before R12
     "loop.scripted_every": 0,  # train runs: no oracle episodes after the seeds before R13
+    "loop.handoff_every": 0,  # train runs: no hand-off episodes before R16
     "learn.actor_gradient": "dynamics",  # train runs: the actor's gradient went through the dynamics before R14
     "learn.replay_actor_weight": 0.0,  # train runs: no replay term in the actor's loss before R15
 }

@@ -30,7 +30,7 @@ from tqdm import tqdm
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
 from sold_agent.config import PRETRAIN_EPISODE_FRAMES, preset, resolve_device, to_dict
-from sold_agent.data.collect import episode_player, scripted_action
+from sold_agent.data.collect import episode_player, handoff_steps, scripted_action
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.logging.images import save_png
 from sold_agent.logging.metrics_log import MetricsLog
@@ -194,8 +194,9 @@ def _weight(flag: str, value: float) -> float:
 
 
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
-    """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13), --actor-gradient (R14),
-    --replay-actor-weight (R15), --entropy-weight and --num-slots (S6) applied where given, checked."""
+    """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13), --handoff-every (R16),
+    --actor-gradient (R14), --replay-actor-weight (R15), --entropy-weight and --num-slots (S6) applied where
+    given, checked."""
     import dataclasses
 
     from sold_agent.config import ACTOR_GRADIENTS
@@ -215,6 +216,10 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
                 f"got {run.scripted_every}"
             )
         loop = dataclasses.replace(loop, scripted_every=run.scripted_every)
+    if run.handoff_every is not None:
+        if run.handoff_every < 0:
+            raise ValueError(f"--handoff-every must be >= 0 (0: off), got {run.handoff_every}")
+        loop = dataclasses.replace(loop, handoff_every=run.handoff_every)
     learn = chosen.learn
     if run.actor_gradient is not None:
         gradient = _one_of("--actor-gradient", run.actor_gradient, ACTOR_GRADIENTS)
@@ -291,8 +296,14 @@ class OnlineLoop:
         agent.attach_env(self.env)  # state slots: refuses envs without a scene state (DMC, Meta-World)
         # R12 / R13: the env's oracle for the scripted and mixed episodes (raises for envs without one)
         self.oracle = None
-        if self.loop.seed_policy != "random" or self.loop.scripted_every:
-            flag = f"--seed-policy {self.loop.seed_policy}" if self.loop.seed_policy != "random" else "--scripted-every"
+        if self.loop.seed_policy != "random" or self.loop.scripted_every or self.loop.handoff_every:
+            flag = (
+                f"--seed-policy {self.loop.seed_policy}"
+                if self.loop.seed_policy != "random"
+                else "--scripted-every"
+                if self.loop.scripted_every
+                else "--handoff-every"
+            )
             try:
                 self.oracle = envs.scripted_policy(self.env)
             except ValueError as error:
@@ -300,6 +311,7 @@ class OnlineLoop:
         self.info: dict[str, Any] = {}
         self.seed_kind = "random"  # what plays the current episode's seed steps
         self.oracle_kind: str | None = None  # R13: 'scripted' or 'mixed' where the oracle plays this episode
+        self.handoff_left = 0  # R16: steps the oracle still plays before the actor takes this episode over
         self.config = _config(run, chosen)
         self.repeat = int(self.env.unwrapped.action_repeat)
         pretrain_env_steps = 0  # where the checkpoint does not record its data (older ones): unknown, 0
@@ -385,9 +397,18 @@ class OnlineLoop:
         self.info = info
         # R12: seed episode k is of kind k mod 3; R13: after the seeds, the oracle's when its index says so
         role, kind = episode_player(
-            self.recorder.episodes, self.step, self.loop.seed_steps, self.loop.seed_policy, self.loop.scripted_every
+            self.recorder.episodes,
+            self.step,
+            self.loop.seed_steps,
+            self.loop.seed_policy,
+            self.loop.scripted_every,
+            self.loop.handoff_every,
         )
         self.oracle_kind = kind if role == "oracle" else None
+        # R16: the oracle starts the episode, the actor finishes it (one draw from the action stream)
+        self.handoff_left = (
+            handoff_steps(self.rng, int(self.env.unwrapped.max_episode_steps)) if role == "handoff" else 0
+        )
         if role == "seed":
             self.seed_kind = str(kind)
         if self.oracle is not None and role != "actor":
@@ -402,6 +423,8 @@ class OnlineLoop:
         action where a mixed one draws none); into the replay."""
         # R13's oracle episodes, else the seed steps (R12's kinds where the oracle exists), else the actor
         kind = self.oracle_kind or (self.seed_kind if self.step < self.loop.seed_steps else None)
+        if kind is None and self.handoff_left > 0:  # R16: the oracle's first steps of a hand-off episode
+            kind, self.handoff_left = "scripted", self.handoff_left - 1
         if kind is None:
             action = self.agent.act(self.episode, "train")
         else:

@@ -59,6 +59,10 @@ class TrainRun:
     scripted_every: int | None = None
     """R13: after the seed steps, every N-th episode is the env's oracle, scripted and mixed in turn (default:
     the preset's, 0 = never; the eight SOLD tasks; a deviation from the paper)"""
+    handoff_every: int | None = None
+    """R16: after the seed steps, every N-th episode the actor would play starts with the env's oracle for
+    0 .. half the episode's steps, drawn per episode (default: the preset's, 0 = never; the eight SOLD tasks;
+    a deviation from the paper)"""
     actor_gradient: Literal["dynamics", "reinforce"] | None = None
     """R14: the actor's return gradient (default: the preset's, 'dynamics' = back through the imagined
     dynamics, paper); 'reinforce' is the score function with the critic as baseline (a deviation)"""
