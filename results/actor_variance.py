@@ -92,12 +92,16 @@ def run_arm(base, name: str, pool, oracle_episodes, updates: int, every: int, se
 
 
 def draw(rows: list[dict], out: Path) -> None:
+    """Imagined reward and the ranking per arm; with ``--reality-stride`` or ``--play`` a third panel: the
+    actor's imagined actions scored in imagination and in the real env, and its own real episodes' return."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10, 3.8), dpi=110)
+    real = any("actor_real" in r or "real_return" in r for r in rows)
+    fig = Figure(figsize=(15 if real else 10, 3.8), dpi=110)
     FigureCanvasAgg(fig)
-    left, right = fig.subplots(1, 2)
+    axes = fig.subplots(1, 3 if real else 2)
+    left, right = axes[0], axes[1]
     for name in ARMS:
         mine = [r for r in rows if r["arm"] == name]
         if not mine:
@@ -105,6 +109,15 @@ def draw(rows: list[dict], out: Path) -> None:
         x = [r["update"] for r in mine]
         left.plot(x, [r["imagined_discounted_reward_actor"] for r in mine], "o-", label=name)
         right.plot(x, [r["share_oracle_above_actor"] for r in mine], "o-", label=name)
+        if real:
+            for key, style, what in (
+                ("actor_imagined", "o-", "imagined"),
+                ("actor_reward_model_on_real_frames", "^:", "reward model on the real frames"),
+                ("actor_real", "s--", "real, same actions"),
+                ("real_return", "x-.", "own real episodes' return"),
+            ):
+                if key in mine[0]:
+                    axes[2].plot(x, [r[key] for r in mine], style, label=f"{name}: {what}")
     # the discounted imagined reward over the horizon: the frozen reward model alone, no critic (which trains)
     oracle = rows[0]["imagined_discounted_reward_oracle"]
     left.axhline(oracle, color="k", linestyle="--", label="oracle's actions")
@@ -113,6 +126,12 @@ def draw(rows: list[dict], out: Path) -> None:
     right.set(xlabel="behaviour updates on the frozen model", ylabel="share", ylim=(0, 1),
               title="oracle's actions rated above the actor's")  # fmt: skip
     left.legend(fontsize=7)
+    if real:
+        if "recorded_real" in rows[0]:
+            axes[2].axhline(rows[0]["recorded_real"], color="k", linestyle="--", label="oracle's actions, real")
+        axes[2].set(xlabel="behaviour updates on the frozen model", ylabel="discounted reward, H steps / return",
+                    title="imagined and real, from the oracle's states")  # fmt: skip
+        axes[2].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(out)
 

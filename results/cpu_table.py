@@ -12,7 +12,8 @@ are 100-episode evaluations themselves. Several runs of one method and task are 
 order of their folders, and each has a row in the list of runs below the table. Variants of a method (runs
 whose configs differ, labelled by ``results.collect.label_variants``) share its column; the list of runs keeps
 their labels, and a cell of a run with R12's scripted seed episodes is marked ``†``, one with R13's oracle episodes
-after the seeds ``‡``, one whose actor imitated replayed actions (R15) ``§``. Never paper-scale: the caption
+after the seeds ``‡``, one whose actor imitated replayed actions (R15) ``§``, one with R16's hand-off episodes
+(the oracle first, then the actor) ``¶``. Never paper-scale: the caption
 says so and names the preset, steps, wall time and hardware of every run.
 """
 
@@ -43,6 +44,7 @@ ESTIMATE = "*"  # a cell from the in-training evaluations, not a 100-episode `ev
 SCRIPTED_SEEDS = "†"  # a run whose seed episodes mixed in the env's scripted oracle (sold-agent's R12)
 ORACLE_EPISODES = "‡"  # a run whose training episodes after the seeds mixed in the oracle (sold-agent's R13)
 REPLAY_IMITATION = "§"  # a run whose actor also imitated replayed actions that beat its value (sold-agent's R15)
+HANDOFF = "¶"  # a run whose actor took over episodes that the oracle had started (sold-agent's R16)
 
 
 def scripted_seeds(run: Run) -> bool:
@@ -57,6 +59,13 @@ def oracle_every(run: Run) -> int:
     0: never, as in every run from before R13)."""
     loop = (run.info.config or {}).get("loop") or {}
     return int(loop.get("scripted_every", 0) or 0)
+
+
+def handoff_every(run: Run) -> int:
+    """R16: every how many of the episodes after the seeds that R13 leaves to the actor the oracle started
+    (``loop.handoff_every``; 0: never, as in every run from before R16)."""
+    loop = (run.info.config or {}).get("loop") or {}
+    return int(loop.get("handoff_every", 0) or 0)
 
 
 def replay_imitation(run: Run) -> bool:
@@ -82,6 +91,7 @@ class Score:
         marks = ("" if self.from_evaluate else ESTIMATE) + (SCRIPTED_SEEDS if scripted_seeds(self.run) else "")
         marks += ORACLE_EPISODES if oracle_every(self.run) else ""
         marks += REPLAY_IMITATION if replay_imitation(self.run) else ""
+        marks += HANDOFF if handoff_every(self.run) else ""
         return f"{self.success:.0f}" + marks
 
 
@@ -147,8 +157,9 @@ def seed_episodes(run: Run) -> str:
     loop = (run.info.config or {}).get("loop")
     if run.info.budget_env_steps == 0 or not isinstance(loop, dict):
         return "–"
-    every = oracle_every(run)
+    every, handoff = oracle_every(run), handoff_every(run)
     after = f"; R13 every {ordinal(every)} episode after" if every else ""
+    after += f"; R16 the oracle starts every {ordinal(handoff)}{' other' if every else ''}" if handoff else ""
     if not scripted_seeds(run):
         return "random" + after
     steps = loop.get("seed_steps")
@@ -194,6 +205,9 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         "episode after the seeds (sold-agent's R13, a deviation from the paper). "
         f"{REPLAY_IMITATION}: the actor also imitated replayed actions whose return beat its critic's value "
         "(sold-agent's R15, a deviation from the paper; with ‡ these include the oracle's). "
+        f"{HANDOFF}: every Nth of the training episodes after the seeds that the actor would have played was "
+        "started by the oracle for up to half its steps, then handed to the actor (sold-agent's R16, a deviation "
+        "from the paper). "
         "Several runs in one cell are in the order of the runs below.",
         "",
         "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",

@@ -76,8 +76,9 @@ def run_figure(run: Path, title: str | None = None) -> Figure:
     # R13: the oracle played every Nth episode after the seeds, and its returns are in this curve too
     note = f"\n(R13: after the seeds, every {ordinal(every)} episode is the oracle's)" if every else ""
     handoff = int((config.get("loop") or {}).get("handoff_every", 0) or 0)
-    if handoff:  # R16: and the oracle starts every Nth of the others
-        note += f"\n(R16: every {ordinal(handoff)} other one starts with the oracle)"
+    if handoff:  # R16: the oracle starts every Nth of the actor's episodes
+        other = " other" if every else ""
+        note += f"\n(R16: every {ordinal(handoff)}{other} one starts with the oracle)"
     ax.set_title("training episode return" + note)
     ax.legend(fontsize=8)
 

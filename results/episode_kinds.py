@@ -26,7 +26,7 @@ from sold_agent.data.collect import episode_player
 def kinds_of(config: dict[str, Any], episode_length: int, count: int) -> list[str]:
     """What played episodes 0..count-1 of a run with this config (every episode of the env's full length,
     ``episode_length`` agent steps, as run.json records it): the seed kind while the episode starts inside
-    the seed steps, else R13's oracle kind where it applies, else 'actor'."""
+    the seed steps, else R13's oracle kind where it applies, else 'handoff' where R16 applies, else 'actor'."""
     loop = config.get("loop") or {}
     rules = (
         int(loop.get("seed_steps", 0)),

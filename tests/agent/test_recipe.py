@@ -662,6 +662,44 @@ def test_imagined_vs_real_replays_recorded_episodes_exactly_and_scores_every_str
     assert 0.0 <= first["share_fooled"] <= 1.0 and first["actor_final_gripper_error_cm"] >= 0.0
 
 
+def test_imagined_vs_real_scores_the_actor_s_side_on_the_same_frames_as_the_recorded_side(monkeypatch):
+    """With an 'actor' that imagines exactly the recorded next actions, both sides of imagined_vs_real must
+    agree: the same imagined value, the same real value, and no window where the actor fools the model.
+    An off-by-one on the actor's side (its context actions, the frames its reward is read on, the frames it
+    is replayed to) breaks the equality."""
+    import results.imagined_vs_real as module
+    from results.state_diagnosis import play
+    from sold_agent import envs
+    from sold_agent.behavior.imagination import Rollout
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)
+    c, h, stride = agent.preset.learn.context, agent.preset.learn.horizon, 4
+    env = envs.make_env("SOLD/ReachSpecific-v0")
+    try:
+        agent.attach_env(env)
+        seeds = [9_000_011, 9_000_012]
+        episodes = [play(agent, env, "random", seed) for seed in seeds]
+        calls = iter(episodes)
+
+        def recorded_imagine(dynamics, actor, ctx, acts, horizon, *args, **kwargs):
+            episode = next(calls)
+            starts = range(0, len(episode["slots"]) - (c + h) + 1, stride)
+            own = torch.as_tensor(np.stack([episode["actions"][s + c : s + c + h] for s in starts]))
+            predicted = dynamics.rollout(ctx, torch.cat([acts, own], dim=1), steps=horizon, num_context=c)
+            zeros = torch.zeros(own.shape[:2])
+            return Rollout(torch.cat([ctx, predicted], dim=1), own, zeros, own, None)
+
+        monkeypatch.setattr(module, "imagine", recorded_imagine)
+        scores = module.imagined_vs_real(agent, env, episodes, seeds, stride=stride, seed=0)
+    finally:
+        env.close()
+    assert scores["actor_real"] == pytest.approx(scores["recorded_real"], abs=1e-5)
+    assert scores["actor_imagined"] == pytest.approx(scores["recorded_imagined"], abs=1e-5)
+    assert scores["actor_gap"] == pytest.approx(scores["recorded_imagined"] - scores["recorded_real"], abs=1e-5)
+    assert scores["share_fooled"] == 0.0
+
+
 def test_actor_variance_arms_leave_the_run_s_agent_as_it_was_and_score_every_few_updates():
     """results/actor_variance.py: each arm trains a copy (the loaded agent is shared by the arms), sets its
     estimator and starts, and scores at update 0, every ``every`` and at the end."""

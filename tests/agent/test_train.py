@@ -658,6 +658,16 @@ def test_r16_handoff_players_and_steps_by_hand():
     ]
     with pytest.raises(ValueError, match="handoff_every must be >= 0"):
         episode_player(3, 75, 50, "random", 0, -1)
+    from sold_agent.config import LoopConfig
+
+    for shared in (3, 6):  # R13 would take every (3) or half (6) of R16's indices: refused
+        with pytest.raises(ValueError, match="must be coprime with scripted_every"):
+            LoopConfig(scripted_every=3, handoff_every=shared)
+    assert LoopConfig(scripted_every=3, handoff_every=4).handoff_every == 4 and LoopConfig(handoff_every=3)
+    # with coprime N and R13's E, R16 takes exactly every N-th of the episodes R13 leaves
+    players = [episode_player(k, 25 * k, 0, "random", 3, 4)[0] for k in range(120)]
+    left = [p for p in players if p != "oracle"]
+    assert len(left) == 80 and left.count("handoff") == 20
     draws = [handoff_steps(np.random.default_rng(k), 50) for k in range(400)]
     assert min(draws) == 0 and max(draws) == 25  # uniform on 0 .. half the episode, both ends included
     assert handoff_steps(np.random.default_rng(7), 50) == handoff_steps(np.random.default_rng(7), 50)
@@ -675,6 +685,9 @@ def test_r16_handoff_episodes_start_with_the_oracle_then_the_actor_and_resume_ex
 
     with pytest.raises(ValueError, match="--handoff-every must be >= 0"):
         train(run(tmp_path / "bad", None, autoencoder="state", handoff_every=-1))
+    with pytest.raises(ValueError, match="--handoff-every 6 must be coprime with --scripted-every 3"):
+        train(run(tmp_path / "bad", None, autoencoder="state", scripted_every=3, handoff_every=6))
+    assert not (tmp_path / "bad").exists()
     with pytest.raises(ValueError, match="handoff_every must be >= 0"):
         LoopConfig(handoff_every=-2)
     assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["handoff_every"] == 0

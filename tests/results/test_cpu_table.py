@@ -40,6 +40,8 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     _evaluate(make_run(runs, "sold-state", push, 1, 10.0, budget=30_000, every=10_000, config=r13), 12)
     r15 = {**r13, "learn": {"replay_actor_weight": 1.0}}  # and the actor imitating replayed actions
     _evaluate(make_run(runs, "sold-state", push, 2, 10.0, budget=30_000, every=10_000, config=r15), 31)
+    r16 = {"loop": {**r13["loop"], "handoff_every": 2}}  # and hand-off episodes: the oracle, then the actor
+    _evaluate(make_run(runs, "sold-state", push, 3, 10.0, budget=30_000, every=10_000, config=r16), 44)
     out = tmp_path / "table"
     assert main([str(runs), "--out", str(out)]) == 0
     markdown = out.with_suffix(".md").read_text()
@@ -48,18 +50,21 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     assert header == "| Task | `random` | `sold-state` | `scripted-oracle` | `dreamerv3` |"
     rows = {line.split(" | ")[0][2:]: line for line in markdown.splitlines() if line.startswith("| ")}
     assert rows["Reach-Specific"] == "| Reach-Specific | 1 | 73 | 100 | 2 |"
-    assert rows["Push-Specific"] == "| Push-Specific | – | 20* / 12†‡ / 31†‡§ | – | – |"
+    assert rows["Push-Specific"] == "| Push-Specific | – | 20* / 12†‡ / 31†‡§ / 44†‡¶ | – | – |"
     assert rows["Reach-Distinct"] == "| Reach-Distinct | – | 30* | – | – |"
     assert rows["Reach-Distinct-Groups"] == "| Reach-Distinct-Groups | – | 61† | – | – |"
     assert "†: the run's seed episodes mixed in the scripted oracle" in markdown
     assert "‡: the oracle also played every Nth training episode after the seeds" in markdown
     assert "§: the actor also imitated replayed actions" in markdown
+    assert "¶: every Nth of the training episodes after the seeds that the actor would have played" in markdown
     table = list(csv.DictReader(open(out.with_suffix(".csv"))))
     evaluated_row = next(r for r in table if r["method"] == "sold-state" and r["env_id"] == reach)
     assert evaluated_row["episodes"] == "100" and evaluated_row["from_evaluate"] == "True"
     assert evaluated_row["agent_steps"] == "15000" and evaluated_row["seed_episodes"] == "random"
     r13_row = next(r for r in table if r["env_id"] == push and r["seed"] == "1")
     assert r13_row["seed_episodes"] == "R12 thirds, 3,000 steps; R13 every 3rd episode after"
+    r16_row = next(r for r in table if r["env_id"] == push and r["seed"] == "3")
+    assert r16_row["seed_episodes"].endswith("; R13 every 3rd episode after; R16 the oracle starts every 2nd other")
     r12_row = next(r for r in table if r["env_id"] == groups)
     assert r12_row["seed_episodes"] == "R12 thirds, 1,500 steps" and r12_row["success"] == "61.0"
     # a variant of sold-state (its config differs) shares the column and keeps its label in the runs list

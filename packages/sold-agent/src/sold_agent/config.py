@@ -9,6 +9,7 @@ transposed-conv upsampling, narrower channels and a shorter schedule. ``debug`` 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -306,11 +307,12 @@ class LoopConfig:
     # k % N == N - 1) is played by the env's oracle, scripted and mixed in turn, so that on-target and goal
     # states keep entering the replay while the actor learns (0: never, paper)
     scripted_every: int = 0
-    # R16 (ours, off in every preset): after the seed steps, every N-th episode that the actor would play
-    # (index k with k % N == N - 1, R13's own episodes aside) starts with the env's oracle for a number of
-    # steps drawn uniformly from 0 .. half the episode, then the actor takes over: the actor's own actions at
-    # the states on the way to the goal enter the replay, where imagination from those states rated them far
-    # above what they really earn (0: never, paper)
+    # R16 (ours, off in every preset): after the seed steps, the episodes of index k with k % N == N - 1 that
+    # R13 leaves to the actor start with the env's oracle for a number of steps drawn uniformly from 0 .. half
+    # the episode, then the actor takes over: the actor's own actions at the states on the way to the goal
+    # enter the replay, where imagination from those states rated them far above what they really earn (0:
+    # never, paper). N must be coprime with R13's scripted_every, so that this is every N-th of the actor's
+    # episodes (with a common factor R13 would take some or all of these indices)
     handoff_every: int = 0
     train_every: int = 25  # agent steps between update rounds
     updates: int = 2  # updates per round
@@ -337,6 +339,11 @@ class LoopConfig:
             raise ValueError(f"seed_steps must be >= 0, got {self.seed_steps}")
         if self.handoff_every < 0:
             raise ValueError(f"handoff_every must be >= 0 (0: off), got {self.handoff_every}")
+        if self.handoff_every and self.scripted_every and math.gcd(self.handoff_every, self.scripted_every) > 1:
+            raise ValueError(
+                f"handoff_every ({self.handoff_every}) must be coprime with scripted_every ({self.scripted_every}): "
+                "R13 takes the episode indices they share, so R16 would start fewer of the actor's episodes, or none"
+            )
 
 
 @dataclass(frozen=True)

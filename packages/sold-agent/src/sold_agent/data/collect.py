@@ -70,14 +70,14 @@ def episode_player(
     """Who plays episode ``index`` (0-based) of a train run, which starts at agent step ``start_step``:
     ('seed', kind) while it starts inside the seed steps (R12's kinds; 'random' without R12), ('oracle',
     'scripted' | 'mixed') where R13 gives it to the oracle, ('handoff', None) where R16 lets the oracle
-    start it (``index % handoff_every == handoff_every - 1``), else ('actor', None)."""
+    start it (``index % handoff_every == handoff_every - 1``; R13 first), else ('actor', None)."""
+    if handoff_every < 0:
+        raise ValueError(f"handoff_every must be >= 0, got {handoff_every}")
     if start_step < seed_steps:
         return "seed", episode_kind(seed_policy, index)
     kind = oracle_episode_kind(index, every)
     if kind:
         return "oracle", kind
-    if handoff_every < 0:
-        raise ValueError(f"handoff_every must be >= 0, got {handoff_every}")
     if handoff_every and index % handoff_every == handoff_every - 1:
         return "handoff", None
     return "actor", None

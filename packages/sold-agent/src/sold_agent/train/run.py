@@ -61,8 +61,8 @@ class TrainRun:
     the preset's, 0 = never; the eight SOLD tasks; a deviation from the paper)"""
     handoff_every: int | None = None
     """R16: after the seed steps, every N-th episode the actor would play starts with the env's oracle for
-    0 .. half the episode's steps, drawn per episode (default: the preset's, 0 = never; the eight SOLD tasks;
-    a deviation from the paper)"""
+    0 .. half the episode's steps, drawn per episode; N coprime with --scripted-every (default: the preset's,
+    0 = never; the eight SOLD tasks; a deviation from the paper)"""
     actor_gradient: Literal["dynamics", "reinforce"] | None = None
     """R14: the actor's return gradient (default: the preset's, 'dynamics' = back through the imagined
     dynamics, paper); 'reinforce' is the score function with the critic as baseline (a deviation)"""
