@@ -79,7 +79,7 @@ def load_runs(paths: list[str | Path], skip_invalid: bool = False) -> Collected:
 # config entries that tell runs of one variant apart (seed, task, budget, where it ran and wrote, which
 # pre-trained checkpoint of its task it loaded), not variants of a method: they never make a variant
 NOT_VARIANT = ("seed", "env", "env_id", "steps", "out", "device", "savi_checkpoint", "cnn_checkpoint", "resume")
-SHOWN_DIFFERENCES = 6  # config entries named in a variant's label; the notes name them all
+SHOWN_DIFFERENCES = 7  # config entries named in a variant's label; the notes name them all
 
 
 def _flat(config: dict, prefix: str = "") -> dict[str, str]:

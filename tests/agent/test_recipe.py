@@ -700,6 +700,30 @@ def test_imagined_vs_real_scores_the_actor_s_side_on_the_same_frames_as_the_reco
     assert scores["share_fooled"] == 0.0
 
 
+def test_handoff_eval_prefixes_by_hand():
+    """results/handoff_eval.py: an episode whose prefix covers it all is the oracle's, whoever takes over;
+    prefix 0 with random actions is a random episode, the same for the same seed; scores are shares."""
+    from results.handoff_eval import handoff_episode, score
+    from sold_agent import envs
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)
+    env = envs.make_env("SOLD/ReachSpecific-v0")
+    try:
+        agent.attach_env(env)
+        length = int(env.unwrapped.max_episode_steps)
+        oracle = handoff_episode(None, env, 0, "oracle", 9_000_021)
+        assert handoff_episode(agent, env, length, "actor", 9_000_021) == oracle
+        assert oracle[0] and oracle[2] > 30.0  # the oracle reaches the target (return ~47.6 on Reach)
+        random_ = handoff_episode(None, env, 0, "random", 9_000_021)
+        assert random_ == handoff_episode(None, env, 0, "random", 9_000_021) and random_[2] < oracle[2] / 2
+        row = score(agent, env, "actor", 5, 2, 9_000_022)
+    finally:
+        env.close()
+    assert (row["player"], row["prefix"], row["episodes"]) == ("actor", 5, 2)
+    assert 0.0 <= row["success_final"] <= row["success_any"] <= 1.0
+
+
 def test_actor_variance_arms_leave_the_run_s_agent_as_it_was_and_score_every_few_updates():
     """results/actor_variance.py: each arm trains a copy (the loaded agent is shared by the arms), sets its
     estimator and starts, and scores at update 0, every ``every`` and at the end."""
