@@ -683,9 +683,11 @@ def test_r16_handoff_episodes_start_with_the_oracle_then_the_actor_and_resume_ex
     from sold_agent.config import LoopConfig
     from sold_agent.train.loop import _legacy_config
 
-    with pytest.raises(ValueError, match="--handoff-every must be >= 0"):
+    with pytest.raises(ValueError, match="--handoff-every -1: handoff_every must be >= 0"):
         train(run(tmp_path / "bad", None, autoencoder="state", handoff_every=-1))
-    with pytest.raises(ValueError, match="--handoff-every 6 must be coprime with --scripted-every 3"):
+    with pytest.raises(
+        ValueError, match=r"--handoff-every 6: handoff_every \(6\) must be coprime with scripted_every \(3\)"
+    ):
         train(run(tmp_path / "bad", None, autoencoder="state", scripted_every=3, handoff_every=6))
     assert not (tmp_path / "bad").exists()
     with pytest.raises(ValueError, match="handoff_every must be >= 0"):

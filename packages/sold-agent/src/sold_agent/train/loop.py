@@ -16,7 +16,6 @@ followed by a checkpoint. Run directory::
 from __future__ import annotations
 
 import json
-import math
 import random
 import shutil
 import sys
@@ -218,14 +217,10 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
             )
         loop = dataclasses.replace(loop, scripted_every=run.scripted_every)
     if run.handoff_every is not None:
-        if run.handoff_every < 0:
-            raise ValueError(f"--handoff-every must be >= 0 (0: off), got {run.handoff_every}")
-        if run.handoff_every and loop.scripted_every and math.gcd(run.handoff_every, loop.scripted_every) > 1:
-            raise ValueError(
-                f"--handoff-every {run.handoff_every} must be coprime with --scripted-every {loop.scripted_every}: "
-                "R13 takes the episode indices they share"
-            )
-        loop = dataclasses.replace(loop, handoff_every=run.handoff_every)
+        try:  # LoopConfig checks it: >= 0, and coprime with R13's --scripted-every
+            loop = dataclasses.replace(loop, handoff_every=run.handoff_every)
+        except ValueError as error:
+            raise ValueError(f"--handoff-every {run.handoff_every}: {error}") from error
     learn = chosen.learn
     if run.actor_gradient is not None:
         gradient = _one_of("--actor-gradient", run.actor_gradient, ACTOR_GRADIENTS)
