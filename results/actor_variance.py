@@ -33,8 +33,7 @@ import torch
 
 from results.imagined_vs_real import imagined_vs_real
 from results.state_diagnosis import KINDS, action_ranking, play
-from sold_agent import envs
-from sold_agent.train.evaluate import load_agent
+from results.state_run import load_state_run
 
 ARMS = {"dynamics-16": ("dynamics", 16), "reinforce-16": ("reinforce", 16), "reinforce-128": ("reinforce", 128)}
 
@@ -152,11 +151,7 @@ def main() -> None:
     if args.episodes < 1 or args.updates < 1 or args.every < 1 or min(args.play, args.reality_stride) < 0:
         raise SystemExit("--episodes, --updates and --every must be >= 1, --play and --reality-stride >= 0")
     torch.manual_seed(args.seed)
-    agent, config = load_agent(args.run)
-    if config["learn"]["autoencoder"] != "state":
-        raise SystemExit(f"{args.run} is not a state-slot run (--autoencoder state)")
-    env = envs.make_env(config["env"])
-    agent.attach_env(env)
+    agent, config, env = load_state_run(args.run)
     try:
         played = {k: [play(agent, env, k, args.seed + 1000 * i + e) for e in range(args.episodes)]
                   for i, k in enumerate(KINDS)}  # fmt: skip

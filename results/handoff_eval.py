@@ -6,9 +6,10 @@ Needs the agent's venv (torch) and `sold-agent train --autoencoder state` runs o
 checkpoints/latest.pt). Each episode starts with the env's scripted oracle for ``prefix`` steps and is then
 played by the run's actor (its mean action, as ``sold-agent evaluate`` does); the same seeds for every run and
 prefix (``--seed`` on, default 8,600,000: disjoint from training and from the evaluation seeds 123-222). Two
-reference players take over at the same states: uniform random actions and the oracle itself. Prefix 0 is
-the actor's own episode. R16's hand-off episodes are of this kind, so this tells apart learning to push
-(the actor finishes from the oracle's states) from learning to reach (prefix 0).
+reference players take over at the same states: uniform random actions, and the oracle itself (whose
+episodes do not depend on the prefix, so it is scored once, as prefix 0). Prefix 0 is the actor's own
+episode. R16's hand-off episodes are of this kind, so this tells apart learning to push (the actor finishes
+from the oracle's states) from learning to reach (prefix 0).
 
 Prints one JSON row per (player, prefix) and writes them all to OUT.
 """
@@ -21,11 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from results.state_run import load_state_run
 from sold_agent import envs
 from sold_agent.agent import EpisodeState
-from sold_agent.train.evaluate import load_agent
-
-PLAYERS = ("random", "oracle")  # the reference players beside each run's actor
 
 
 def handoff_episode(agent, env, prefix: int, player: str, seed: int) -> tuple[bool, bool, float]:
@@ -81,15 +80,11 @@ def main() -> None:
         raise SystemExit("--episodes must be >= 1 and every prefix >= 0")
     rows, env_id = [], None
     for run in args.runs:
-        agent, config = load_agent(run)
-        if config["learn"]["autoencoder"] != "state":
-            raise SystemExit(f"{run} is not a state-slot run (--autoencoder state)")
-        if env_id is not None and config["env"] != env_id:
-            raise SystemExit(f"{run} is on {config['env']}, the others on {env_id}")
-        env_id = config["env"]
-        env = envs.make_env(env_id)
+        agent, config, env = load_state_run(run)
         try:
-            agent.attach_env(env)
+            if env_id is not None and config["env"] != env_id:
+                raise SystemExit(f"{run} is on {config['env']}, the others on {env_id}")
+            env_id = config["env"]
             for prefix in args.prefixes:
                 rows.append(
                     {
@@ -103,10 +98,12 @@ def main() -> None:
             env.close()
     env = envs.make_env(env_id)
     try:
-        for player in PLAYERS:
-            for prefix in args.prefixes:
-                rows.append({"run": None, **score(None, env, player, prefix, args.episodes, args.seed)})
-                print(json.dumps(rows[-1]), flush=True)
+        for prefix in args.prefixes:
+            rows.append({"run": None, **score(None, env, "random", prefix, args.episodes, args.seed)})
+            print(json.dumps(rows[-1]), flush=True)
+        # the oracle's episodes are the same whatever the prefix: played once, as prefix 0
+        rows.append({"run": None, **score(None, env, "oracle", 0, args.episodes, args.seed)})
+        print(json.dumps(rows[-1]), flush=True)
     finally:
         env.close()
     args.out.write_text(json.dumps({"env": env_id, "seed": args.seed, "rows": rows}, indent=1) + "\n")

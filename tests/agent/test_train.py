@@ -729,6 +729,24 @@ def test_r16_handoff_episodes_start_with_the_oracle_then_the_actor_and_resume_ex
     _a_checkpoint_without_resumes(tmp_path, "loop.handoff_every", {"handoff_every": 2})
 
 
+def test_load_state_run_attaches_the_env_and_refuses_runs_on_other_slots(tmp_path, monkeypatch):
+    """results/state_run.py, which actor_variance and handoff_eval load their runs with."""
+    import results.state_run as state_run
+
+    out = tmp_path / "state"
+    train(run(out, None, autoencoder="state", steps=25))
+    agent, config, env = state_run.load_state_run(out)
+    try:
+        assert config["env"] == ENV and config["step"] == 25 and agent.state_slots is not None
+        assert env.spec.id == ENV
+    finally:
+        env.close()
+    savi_config = {**config, "learn": {**config["learn"], "autoencoder": "savi"}}
+    monkeypatch.setattr(state_run, "load_agent", lambda path: (agent, savi_config))
+    with pytest.raises(SystemExit, match="is not a state-slot run"):
+        state_run.load_state_run(out)
+
+
 def _a_checkpoint_without_resumes(tmp_path, entry: str, changed: dict) -> None:
     """A state run's checkpoint written before ``entry`` (dotted, e.g. ``loop.scripted_every``) existed
     resumes as its old behaviour, and a resume that sets the entry otherwise is refused as a different

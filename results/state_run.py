@@ -1,0 +1,25 @@
+"""Load a ``sold-agent train --autoencoder state`` run for the results modules that play it (issue 19).
+
+For modules run with ``python -m results.<name>`` (``actor_variance``, ``handoff_eval``); the scripts run as
+files (``state_diagnosis.py``, ``actor_attention.py``) cannot import the ``results`` package and keep their
+own few lines.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from sold_agent import envs
+from sold_agent.train.evaluate import load_agent
+
+
+def load_state_run(run: Path) -> tuple[Any, dict[str, Any], Any]:
+    """-> (the agent of RUN's checkpoints/latest.pt, its config, a new env of its task with the agent attached);
+    the caller closes the env. Exits with a message for a run that is not on state slots."""
+    agent, config = load_agent(run)
+    if config["learn"]["autoencoder"] != "state":
+        raise SystemExit(f"{run} is not a state-slot run (--autoencoder state)")
+    env = envs.make_env(config["env"])
+    agent.attach_env(env)
+    return agent, config, env
