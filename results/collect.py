@@ -104,6 +104,7 @@ ADDED_LATER = {
     "loop.handoff_every": "0",
     "learn.actor_gradient": '"dynamics"',
     "learn.replay_actor_weight": "0.0",
+    "learn.oracle_bc_weight": "0.0",
 }
 
 

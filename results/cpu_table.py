@@ -13,7 +13,8 @@ order of their folders, and each has a row in the list of runs below the table. 
 whose configs differ, labelled by ``results.collect.label_variants``) share its column; the list of runs keeps
 their labels, and a cell of a run with R12's scripted seed episodes is marked ``†``, one with R13's oracle episodes
 after the seeds ``‡``, one whose actor imitated replayed actions (R15) ``§``, one with R16's hand-off episodes
-(the oracle first, then the actor) ``¶``. Never paper-scale: the caption
+(the oracle first, then the actor) ``¶``, one whose actor's mean regressed onto the oracle's recorded actions
+(R17) ``‖``. Never paper-scale: the caption
 says so and names the preset, steps, wall time and hardware of every run.
 """
 
@@ -45,6 +46,7 @@ SCRIPTED_SEEDS = "†"  # a run whose seed episodes mixed in the env's scripted 
 ORACLE_EPISODES = "‡"  # a run whose training episodes after the seeds mixed in the oracle (sold-agent's R13)
 REPLAY_IMITATION = "§"  # a run whose actor also imitated replayed actions that beat its value (sold-agent's R15)
 HANDOFF = "¶"  # a run whose actor took over episodes that the oracle had started (sold-agent's R16)
+ORACLE_IMITATION = "‖"  # a run whose actor also imitated the oracle's recorded actions (sold-agent's R17)
 
 
 def scripted_seeds(run: Run) -> bool:
@@ -75,6 +77,13 @@ def replay_imitation(run: Run) -> bool:
     return float(learn.get("replay_actor_weight", 0.0) or 0.0) > 0
 
 
+def oracle_imitation(run: Run) -> bool:
+    """R17: whether the run's actor loss had the behaviour-cloning term on the oracle's steps
+    (``learn.oracle_bc_weight`` > 0; runs from before R17 record none and had none)."""
+    learn = (run.info.config or {}).get("learn") or {}
+    return float(learn.get("oracle_bc_weight", 0.0) or 0.0) > 0
+
+
 @dataclass
 class Score:
     """One run's entry: where it is, what it scored and what produced it."""
@@ -92,6 +101,7 @@ class Score:
         marks += ORACLE_EPISODES if oracle_every(self.run) else ""
         marks += REPLAY_IMITATION if replay_imitation(self.run) else ""
         marks += HANDOFF if handoff_every(self.run) else ""
+        marks += ORACLE_IMITATION if oracle_imitation(self.run) else ""
         return f"{self.success:.0f}" + marks
 
 
@@ -208,6 +218,9 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         f"{HANDOFF}: every Nth of the training episodes after the seeds that the actor would have played was "
         "started by the oracle for up to half its steps, then handed to the actor (sold-agent's R16, a deviation "
         "from the paper). "
+        f"{ORACLE_IMITATION}: the actor's mean action was also pulled towards the oracle's recorded actions at "
+        "the replayed steps the oracle played (sold-agent's R17, behaviour cloning from the oracle: a deviation "
+        "from the paper, and not learning from the reward alone). "
         "Several runs in one cell are in the order of the runs below.",
         "",
         "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",

@@ -98,6 +98,9 @@ def run_figure(run: Path, title: str | None = None) -> Figure:
     twin = ax.twinx()
     s, v = series(metrics, "actor/action_std")
     twin.plot(s, v, color="C7", label="imagined action std")
+    s, v = series(metrics, "train/actor_bc_loss")
+    if len(s):  # R17: the actor's squared error against the oracle's recorded actions
+        twin.plot(s, v, color="C8", ls="--", label="R17 error to the oracle's actions")
     twin.set_ylabel("action std")
     ax.set_title("actor")
     ax.legend(loc="upper right", fontsize=8)

@@ -213,6 +213,86 @@ def test_r15_the_replay_term_pulls_the_actor_towards_recorded_actions_that_beat_
         agent._train_behavior(slots, actions, {})
 
 
+# ---------------------------------------------------------------- R17: imitating the oracle's steps
+
+
+def test_r17_bc_loss_by_hand_and_zero_without_oracle_steps():
+    from sold_agent.behavior.imitation import oracle_bc_loss
+
+    means = torch.tensor([[[0.5, 0.0], [0.2, 0.2]], [[-1.0, 1.0], [0.0, 0.0]]])  # (B=2, K=2, A=2)
+    actions = torch.tensor([[[0.0, 0.0], [0.2, 0.2]], [[1.0, 1.0], [0.3, -0.4]]])
+    oracle = torch.tensor([[True, True], [True, False]])
+    loss, metrics = oracle_bc_loss(means, actions, oracle)
+    # by hand: squared errors 0.25, 0, 4 at the three oracle steps (the fourth, 0.25, is the actor's): 4.25 / 3
+    assert loss.item() == pytest.approx(4.25 / 3) and metrics["actor/bc_share"] == 0.75
+    none, _ = oracle_bc_loss(means, actions, torch.zeros(2, 2, dtype=torch.bool))
+    assert none.item() == 0.0
+
+
+def test_replay_policy_sees_what_acting_shows_at_every_frame():
+    """behavior.actor.replay_policy from frame 0: with an R6 window, each frame's distribution is the actor's
+    on the last ``window`` frames up to it; without, on all of them."""
+    from sold_agent.behavior.actor import replay_policy
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)
+    slots = torch.randn(3, 6, 3, FEATURES)
+    for window_ in (0, 2):
+        with torch.no_grad():
+            got = replay_policy(agent.actor, slots, 0, window_)
+            assert got.batch_shape == (3, 5)
+            for t in range(5):
+                seen = slots[:, : t + 1] if window_ == 0 else slots[:, max(0, t - window_ + 1) : t + 1]
+                expected = agent.actor(seen)
+                torch.testing.assert_close(got.mean[:, t], expected.mean[:, 0], atol=1e-5, rtol=1e-5)
+                torch.testing.assert_close(got.stddev[:, t], expected.stddev[:, 0], atol=1e-5, rtol=1e-5)
+
+
+def test_r17_pulls_the_actor_mean_to_the_oracle_actions_only_where_flagged():
+    """Windows whose actions are one fixed vector: with R17 and every step flagged the oracle's, the actor's
+    mean moves to it; with R17 and no step flagged, or without R17, it does not."""
+    import dataclasses as dc
+
+    target = torch.tensor([0.6, -0.6, 0.4, 0.0])
+    distances = {}
+    for weight, flagged in ((0.0, True), (1.0, False), (1.0, True)):
+        torch.manual_seed(0)
+        chosen = preset("debug", "state")
+        learn = dc.replace(chosen.learn, warmup_steps=0, lr_actor=3e-3, oracle_bc_weight=weight, actor_window=2)
+        agent = SOLDAgent(dc.replace(chosen, learn=learn), action_dim=4)
+        slots = torch.randn(8, 5, 3, FEATURES)
+        actions, rewards = target.expand(8, 5, 4).clone(), torch.zeros(8, 5)
+        oracle = torch.full((8, 5), flagged)
+        for _ in range(60):
+            metrics: dict[str, float] = {}
+            agent._train_behavior(slots, actions, metrics, rewards, oracle)
+        with torch.no_grad():
+            mean = agent.actor(slots, start=1).mean  # (8, 4, 4)
+        distances[weight, flagged] = float((mean - target).norm(dim=-1).mean())
+        if weight:
+            assert metrics["actor/bc_share"] == float(flagged)
+        else:
+            assert "train/actor_bc_loss" not in metrics
+    assert distances[1.0, True] < 0.3 < 0.6 < min(distances[0.0, True], distances[1.0, False]), distances
+    with pytest.raises(ValueError, match="needs the window's oracle flags"):
+        agent._train_behavior(slots, actions, {}, rewards)
+    with pytest.raises(ValueError, match="oracle_bc_weight must be >= 0"):
+        LearnConfig(oracle_bc_weight=-1.0)
+
+
+def test_a_train_step_with_r17_reads_the_window_flags():
+    torch.manual_seed(0)
+    chosen = preset("debug", "state")
+    learn = dataclasses.replace(chosen.learn, imagine_from="all", actor_window=2, oracle_bc_weight=1.0)
+    agent = SOLDAgent(dataclasses.replace(chosen, learn=learn), action_dim=4)
+    data = window(2, 5, (3, FEATURES))
+    data.oracle = np.zeros((2, 5), bool)
+    data.oracle[0, 2:] = True
+    metrics = agent.train_step(data)
+    assert all(math.isfinite(v) for v in metrics.values())
+    assert metrics["actor/bc_share"] == pytest.approx(3 / 8) and metrics["train/actor_bc_loss"] > 0
+
+
 def test_critic_loss_by_hand():
     bins = symmetric_bins()  # bins[127] = 0; neighbours 20/127 apart (symlog space)
     logits = torch.zeros(1, 2, 255)

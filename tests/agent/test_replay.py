@@ -77,3 +77,30 @@ def test_bad_sequences_are_refused():
         add_episode(buffer, 0, 5)
     with pytest.raises(ValueError, match="no stored episode"):
         ReplayBuffer(4, (2, 2, 3), 1).sample(1, 2, torch.Generator())
+
+
+def test_oracle_flags_are_stored_sampled_restored_and_required_exactly_when_kept():
+    """R17: a buffer made with oracle_flags keeps one bool per step (the action was the oracle's), samples it
+    with the window, and a checkpoint round trip keeps it, a pending episode's flags included (into a
+    buffer of another capacity too); a buffer without flags refuses one, and one with flags needs it."""
+    buffer = ReplayBuffer(capacity=20, obs_shape=(2, 2, 3), action_dim=1, oracle_flags=True)
+    obs = np.zeros((2, 2, 3), np.uint8)
+    with pytest.raises(ValueError, match="oracle must be given exactly"):
+        buffer.add(obs, np.zeros(1, np.float32), 0.0, True, False)
+    with pytest.raises(ValueError, match="oracle must be given exactly"):
+        ReplayBuffer(4, (2, 2, 3), 1).add(obs, np.zeros(1, np.float32), 0.0, True, False, oracle=False)
+    for e in range(3):  # step i of episode e is the oracle's when (e + i) is odd; the action encodes i
+        for i in range(5):
+            buffer.add(obs, np.full(1, i, np.float32), float(e), i == 0, i == 4, oracle=(e + i) % 2 == 1)
+    buffer.add(obs, np.zeros(1, np.float32), 7.0, True, False, oracle=True)  # a pending episode
+    window = buffer.sample(64, 4, torch.Generator().manual_seed(0))
+    expected = (window.reward.astype(int) + window.action[:, :, 0].astype(int)) % 2 == 1
+    assert window.oracle.dtype == bool and np.array_equal(window.oracle, expected)
+    for capacity in (20, 30):
+        copy = ReplayBuffer(capacity=capacity, obs_shape=(2, 2, 3), action_dim=1, oracle_flags=True)
+        copy.load_state_dict(buffer.state_dict())
+        again = copy.sample(64, 4, torch.Generator().manual_seed(0))
+        assert np.array_equal(again.oracle, window.oracle) and copy.pending[0]["oracle"] is True
+    with pytest.raises(ValueError, match="cannot load"):
+        ReplayBuffer(20, (2, 2, 3), 1).load_state_dict(buffer.state_dict())
+    assert ReplayBuffer(4, (2, 2, 3), 1).fields == ReplayBuffer.FIELDS  # no flags unless asked (R17 off)

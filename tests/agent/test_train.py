@@ -729,6 +729,57 @@ def test_r16_handoff_episodes_start_with_the_oracle_then_the_actor_and_resume_ex
     _a_checkpoint_without_resumes(tmp_path, "loop.handoff_every", {"handoff_every": 2})
 
 
+def test_r17_flags_mark_exactly_the_oracle_steps_and_a_split_run_resumes_them(tmp_path):
+    """R17 (--oracle-bc-weight): the replay's oracle flag is set exactly at the steps whose action is the
+    oracle's own (R12's scripted seed episode, R13's scripted one, R16's hand-off prefixes), never at
+    random, mixed or actor steps; checked by replaying the run's envs and oracle on the recorded actions. A
+    run split in two stores the same flags and episodes; bad flags are refused."""
+    import numpy as np
+
+    from sold_agent import envs
+    from sold_agent.train.loop import _legacy_config
+
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="--oracle-bc-weight must be >= 0"):
+            train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=bad))
+    with pytest.raises(ValueError, match="none would be played"):
+        train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=1.0))
+    assert not (tmp_path / "bad").exists()
+    assert _legacy_config({"learn": {"entropy": 3e-4}})["learn"]["oracle_bc_weight"] == 0.0
+    flags = {"seed_policy": "thirds", "seed_steps": 75, "scripted_every": 3, "handoff_every": 2}
+    out = tmp_path / "r17"
+    train(run(out, None, autoencoder="state", steps=250, oracle_bc_weight=1.0, **flags))
+    assert json.loads((out / "config.json").read_text())["learn"]["oracle_bc_weight"] == 1.0
+    arrays = torch.load(out / "checkpoints" / "latest.pt", weights_only=True)["replay"]["arrays"]
+    actions, flagged = np.asarray(arrays["action"]), np.asarray(arrays["oracle"])
+    env = envs.make_env(ENV)
+    oracle = envs.scripted_policy(env)
+    low, high = env.action_space.low, env.action_space.high
+    followed = np.zeros_like(flagged)
+    try:
+        for e in range(10):
+            _, info = env.reset(seed=0 if e == 0 else None)
+            oracle.reset()
+            for j in range(25):
+                taken = actions[26 * e + 1 + j]  # row 0 of each episode: its first frame's zero action
+                advice = np.clip(np.asarray(oracle(info), np.float64), low, high).astype(np.float32)
+                followed[26 * e + 1 + j] = np.array_equal(taken, advice)
+                _, _, _, _, info = env.step(taken)
+    finally:
+        env.close()
+    assert np.array_equal(flagged, followed)
+    per_episode = flagged.reshape(10, 26).sum(1)
+    assert per_episode[1] == 25 and per_episode[[0, 2]].sum() == 0  # seeds: random, scripted, mixed
+    assert per_episode[3:].sum() > 25 and not flagged[::26].any()  # R13's and R16's, never a first frame
+    split = tmp_path / "split"
+    train(run(split, None, autoencoder="state", steps=125, oracle_bc_weight=1.0, **flags))
+    train(run(split, None, autoencoder="state", steps=250, oracle_bc_weight=1.0, resume=True, **flags))
+    again = torch.load(split / "checkpoints" / "latest.pt", weights_only=True)["replay"]["arrays"]["oracle"]
+    assert np.array_equal(np.asarray(again), flagged)
+    assert records(split, "episodes.jsonl") == records(out, "episodes.jsonl")
+    _a_checkpoint_without_resumes(tmp_path, "learn.oracle_bc_weight", {"oracle_bc_weight": 1.0}, flags)
+
+
 def test_load_state_run_attaches_the_env_and_refuses_runs_on_other_slots(tmp_path, monkeypatch):
     """results/state_run.py, which actor_variance and handoff_eval load their runs with."""
     import results.state_run as state_run
@@ -747,24 +798,24 @@ def test_load_state_run_attaches_the_env_and_refuses_runs_on_other_slots(tmp_pat
         state_run.load_state_run(out)
 
 
-def _a_checkpoint_without_resumes(tmp_path, entry: str, changed: dict) -> None:
+def _a_checkpoint_without_resumes(tmp_path, entry: str, changed: dict, base: dict | None = None) -> None:
     """A state run's checkpoint written before ``entry`` (dotted, e.g. ``loop.scripted_every``) existed
     resumes as its old behaviour, and a resume that sets the entry otherwise is refused as a different
-    configuration."""
+    configuration. ``base``: flags of the old run and of both resumes."""
     from sold_agent.train.loop import OnlineLoop
 
     section, key = entry.split(".")
-    out = tmp_path / "old"
-    train(run(out, None, autoencoder="state", steps=25))
+    out, base = tmp_path / "old", base or {}
+    train(run(out, None, autoencoder="state", steps=25, **base))
     path = out / "checkpoints" / "latest.pt"
     state = {k: v for k, v in load_checkpoint(path).items() if k != "format"}
     state["config"][section].pop(key)
     save_checkpoint(path, state)
-    loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True))
+    loop = OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, **base))
     loop.close()
     assert loop.step == 25
     with pytest.raises(CheckpointError, match=rf"different configuration \(\['{section}'\]\)"):
-        OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, **changed))
+        OnlineLoop(run(out, None, autoencoder="state", steps=50, resume=True, **base, **changed))
 
 
 def test_r13_flag_is_checked_and_a_checkpoint_from_before_resumes(tmp_path):

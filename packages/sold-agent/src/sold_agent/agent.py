@@ -17,9 +17,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from sold_agent import envs
-from sold_agent.behavior.actor import Actor
+from sold_agent.behavior.actor import Actor, replay_policy
 from sold_agent.behavior.critic import EMATarget, TwoHotModel
 from sold_agent.behavior.imagination import frozen, imagine
+from sold_agent.behavior.imitation import oracle_bc_loss
 from sold_agent.behavior.losses import actor_loss, critic_loss
 from sold_agent.behavior.replay_advantage import replay_actor_loss, replay_advantages, replay_log_probs
 from sold_agent.behavior.returns import discount_weights, lambda_returns
@@ -229,10 +230,12 @@ class SOLDAgent(nn.Module):
         actions: torch.Tensor,
         metrics: dict[str, float],
         rewards: torch.Tensor | None = None,
+        oracle: torch.Tensor | None = None,
     ) -> None:
         """Steps 5-7: imagination from the chosen starts (R3) with the world model and value models frozen,
         λ-returns, the actor loss, then the critic on the detached imagined states C−1 .. C+H−2. With R15 the
-        actor loss adds the replay term on the window's own slots, actions and ``rewards`` (B, T)."""
+        actor loss adds the replay term on the window's own slots, actions and ``rewards`` (B, T); with R17
+        the imitation term on the steps whose ``oracle`` flag (B, T) is set."""
         learn = self.preset.learn
         c, h = learn.context, learn.horizon
         context, context_actions = imagination_starts(slots, actions, c, learn.imagine_from, learn.imagine_starts)
@@ -277,6 +280,13 @@ class SOLDAgent(nn.Module):
             replay_loss, replay_metrics = replay_actor_loss(log_probs, advantages)
             loss = loss + learn.replay_actor_weight * replay_loss
             actor_metrics.update(replay_metrics)
+        if learn.oracle_bc_weight > 0:  # R17: at frames 0 .. T − 2, the action leading to frame t + 1
+            if oracle is None:
+                raise ValueError("oracle_bc_weight > 0 (R17) needs the window's oracle flags")
+            means = replay_policy(self.actor, slots, 0, learn.actor_window).mean  # (B, T − 1, A)
+            bc_loss, bc_metrics = oracle_bc_loss(means, actions[:, 1:], oracle[:, 1:])
+            loss = loss + learn.oracle_bc_weight * bc_loss
+            actor_metrics.update(bc_metrics)
         self._step("actor", loss, metrics, "actor")
         metrics.update(actor_metrics)
 
@@ -323,7 +333,8 @@ class SOLDAgent(nn.Module):
         self._train_reward(slots, rewards, is_first, metrics)
         self.critic_target.update(self.critic)  # 4. EMA target critic, before imagination
         if self.updates >= learn.behavior_after:  # R4: behaviour learning once the world model is sane
-            self._train_behavior(slots, actions, metrics, rewards)
+            oracle = None if window.oracle is None else torch.as_tensor(window.oracle, device=self.device)
+            self._train_behavior(slots, actions, metrics, rewards, oracle)
         self.updates += 1
         return metrics
 

@@ -268,6 +268,10 @@ class LearnConfig:
     # the recorded actions, A the advantage of their λ-return over the target critic's value (CRR's binary
     # filter; behavior/replay_advantage.py). 0: off (paper)
     replay_actor_weight: float = 0.0
+    # R17 (ours, off in every preset): weight of an extra actor loss on the replay windows, the squared error
+    # of the actor's mean against the oracle's recorded action at the steps the oracle played (R12/R13/R16;
+    # behavior/imitation.py). 0: off (paper)
+    oracle_bc_weight: float = 0.0
 
     @property
     def seq_len(self) -> int:
@@ -282,6 +286,8 @@ class LearnConfig:
             raise ValueError(f"actor_gradient must be one of {list(ACTOR_GRADIENTS)}, got {self.actor_gradient!r}")
         if not self.replay_actor_weight >= 0:  # also refuses nan
             raise ValueError(f"replay_actor_weight must be >= 0, got {self.replay_actor_weight}")
+        if not self.oracle_bc_weight >= 0:
+            raise ValueError(f"oracle_bc_weight must be >= 0, got {self.oracle_bc_weight}")
         if not self.entropy >= 0:  # also refuses nan
             raise ValueError(f"the entropy weight must be >= 0, got {self.entropy}")
         if self.autoencoder == "cnn" and self.cached_slots:

@@ -53,3 +53,19 @@ class Actor(nn.Module):
         else:
             raise ValueError(f"mode must be 'train' or 'eval', got {mode!r}")
         return action[:, -1].clamp(-1.0, 1.0)
+
+
+def replay_policy(actor: nn.Module, slots: torch.Tensor, first: int, window: int) -> Independent:
+    """slots (B, T, N, D) of a replay window -> the actor's distribution at each frame t = first .. T − 2,
+    batch shape (B, T − 1 − first), given the window's frames up to t as acting shows them: all of them, or
+    the last ``window`` (R6)."""
+    t_len = slots.shape[1]
+    if window <= 0:  # the SAT is block-causal over steps: step t's output sees frames 0 .. t only
+        return actor(slots[:, :-1], start=first)
+    means, stds = [], []
+    for t in range(first, t_len - 1):
+        seen = slots[:, max(0, t - window + 1) : t + 1]
+        dist = actor(seen, start=seen.shape[1] - 1)
+        means.append(dist.mean[:, 0])
+        stds.append(dist.stddev[:, 0])
+    return Independent(Normal(torch.stack(means, dim=1), torch.stack(stds, dim=1)), 1)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from sold_agent.behavior.actor import replay_policy
 from sold_agent.behavior.returns import lambda_returns
 
 
@@ -32,15 +33,7 @@ def replay_log_probs(
     """slots (B, T, N, D), actions (B, T, A) with actions[:, j] leading to frame j. -> (B, T − C) log π of the
     recorded action at each frame t = C − 1 .. T − 2 given the window's frames up to t, as imagination shows
     them to the actor: all of them, or the last ``window`` (R6)."""
-    t_len = slots.shape[1]
-    taken = actions[:, context:]  # (B, K, A): the actions taken at frames C − 1 .. T − 2
-    if window <= 0:  # the SAT is block-causal over steps: step t's output sees frames 0 .. t only
-        return actor(slots[:, :-1], start=context - 1).log_prob(taken)
-    columns = []
-    for t in range(context - 1, t_len - 1):
-        seen = slots[:, max(0, t - window + 1) : t + 1]
-        columns.append(actor(seen, start=seen.shape[1] - 1).log_prob(taken[:, t - context + 1, None])[:, 0])
-    return torch.stack(columns, dim=1)
+    return replay_policy(actor, slots, context - 1, window).log_prob(actions[:, context:])
 
 
 def replay_actor_loss(log_probs: torch.Tensor, advantages: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:

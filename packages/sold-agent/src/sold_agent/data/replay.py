@@ -26,6 +26,7 @@ class Window:
     is_first: np.ndarray
     is_last: np.ndarray
     slots: np.ndarray | None = None  # float32 (B, T, N, D): the slots seen while acting (slot cache, R2)
+    oracle: np.ndarray | None = None  # bool (B, T): the step's action was the env's oracle's (R17)
 
 
 class ReplayBuffer:
@@ -38,14 +39,18 @@ class ReplayBuffer:
         action_dim: int,
         directory: Path | None = None,
         slot_shape: tuple[int, int] | None = None,
+        oracle_flags: bool = False,
     ) -> None:
         """With ``directory`` the observations live in a disk-backed memmap (``obs.npy``) instead of RAM:
         12,288 B per 64×64 step, 15.4 GB at the paper's capacity. Checkpoints still copy the occupied steps.
-        With ``slot_shape`` (N, D) every step also stores its slots (the slot cache, R2)."""
+        With ``slot_shape`` (N, D) every step also stores its slots (the slot cache, R2); with
+        ``oracle_flags`` whether its action was the env's oracle's (R17)."""
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
         self.capacity = capacity
-        self.fields = self.FIELDS + (("slots",) if slot_shape is not None else ())
+        self.fields = (
+            self.FIELDS + (("slots",) if slot_shape is not None else ()) + (("oracle",) if oracle_flags else ())
+        )
         if directory is not None:
             Path(directory).mkdir(parents=True, exist_ok=True)
             obs = np.lib.format.open_memmap(
@@ -62,6 +67,8 @@ class ReplayBuffer:
         }
         if slot_shape is not None:
             self.arrays["slots"] = np.zeros((capacity, *slot_shape), np.float32)
+        if oracle_flags:
+            self.arrays["oracle"] = np.zeros(capacity, bool)
         self.episodes: deque[tuple[int, int]] = deque()  # (start index in the ring, length), oldest first
         self.next = 0  # where the next episode starts
         self.size = 0  # steps held by complete episodes
@@ -75,11 +82,15 @@ class ReplayBuffer:
         is_first: bool,
         is_last: bool,
         slots: np.ndarray | None = None,
+        oracle: bool | None = None,
     ) -> None:
         """One step (agent.md §1): at is_first the action and reward are the unused zeros of the reset step.
-        ``slots`` (N, D) is required exactly when the buffer stores slots."""
+        ``slots`` (N, D) is required exactly when the buffer stores slots, ``oracle`` exactly when it stores
+        the oracle flags."""
         if (slots is None) == ("slots" in self.arrays):
             raise ValueError("slots must be given exactly when the buffer was made with slot_shape")
+        if (oracle is None) == ("oracle" in self.arrays):
+            raise ValueError("oracle must be given exactly when the buffer was made with oracle_flags")
         if is_first and self.pending:
             raise ValueError("a new episode started before the previous one ended (is_last was never set)")
         if not is_first and not self.pending:
@@ -87,6 +98,8 @@ class ReplayBuffer:
         step = {"obs": obs, "action": action, "reward": reward, "is_first": is_first, "is_last": is_last}
         if slots is not None:
             step["slots"] = slots
+        if oracle is not None:
+            step["oracle"] = bool(oracle)
         self.pending.append(step)
         if is_last:
             self._store(self.pending)
@@ -178,5 +191,6 @@ class ReplayBuffer:
         count = len(pending["obs"]) if pending else 0
         self.pending = [{name: pending[name][i].numpy() for name in self.fields} for i in range(count)]
         for step in self.pending:
-            for name in ("reward", "is_first", "is_last"):
-                step[name] = step[name].item()
+            for name in ("reward", "is_first", "is_last", "oracle"):
+                if name in step:
+                    step[name] = step[name].item()

@@ -170,6 +170,7 @@ LEGACY_DEFAULTS = {
     "loop.handoff_every": 0,  # train runs: no hand-off episodes before R16
     "learn.actor_gradient": "dynamics",  # train runs: the actor's gradient went through the dynamics before R14
     "learn.replay_actor_weight": 0.0,  # train runs: no replay term in the actor's loss before R15
+    "learn.oracle_bc_weight": 0.0,  # train runs: the actor did not imitate the oracle's steps before R17
 }
 
 

@@ -195,8 +195,8 @@ def _weight(flag: str, value: float) -> float:
 
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
     """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13), --handoff-every (R16),
-    --actor-gradient (R14), --replay-actor-weight (R15), --entropy-weight and --num-slots (S6) applied where
-    given, checked."""
+    --actor-gradient (R14), --replay-actor-weight (R15), --oracle-bc-weight (R17), --entropy-weight and
+    --num-slots (S6) applied where given, checked."""
     import dataclasses
 
     from sold_agent.config import ACTOR_GRADIENTS
@@ -230,6 +230,13 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
     if run.replay_actor_weight is not None:
         learn = dataclasses.replace(
             learn, replay_actor_weight=_weight("--replay-actor-weight", run.replay_actor_weight)
+        )
+    if run.oracle_bc_weight is not None:
+        learn = dataclasses.replace(learn, oracle_bc_weight=_weight("--oracle-bc-weight", run.oracle_bc_weight))
+    if learn.oracle_bc_weight > 0 and loop.seed_policy == "random" and not (loop.scripted_every or loop.handoff_every):
+        raise ValueError(
+            "--oracle-bc-weight (R17) imitates the oracle's steps, but none would be played: "
+            "add --seed-policy thirds, --scripted-every or --handoff-every"
         )
     savi = chosen.savi
     if run.num_slots is not None:
@@ -334,6 +341,7 @@ class OnlineLoop:
             action_dim,
             directory=out / "replay" if run.replay_on_disk else None,
             slot_shape=slot_shape,
+            oracle_flags=chosen.learn.oracle_bc_weight > 0,  # R17 imitates the steps the oracle played
         )
         self.rng = np.random.default_rng(run.seed)
         self.generator = torch.Generator().manual_seed(run.seed)
@@ -416,7 +424,7 @@ class OnlineLoop:
             self.oracle.reset()
         self.episode = self.agent.observe(EpisodeState(), obs, True, info)
         zeros = np.zeros(self.replay.arrays["action"].shape[1], np.float32)
-        self.replay.add(obs, zeros, 0.0, True, False, **_cached(self.agent, self.episode))
+        self.replay.add(obs, zeros, 0.0, True, False, **_cached(self.agent, self.episode), **self._flag(False))
 
     def collect(self) -> None:
         """One agent step: during the seed steps a random action (or, with R12, the oracle's in scripted and
@@ -426,6 +434,7 @@ class OnlineLoop:
         kind = self.oracle_kind or (self.seed_kind if self.step < self.loop.seed_steps else None)
         if kind is None and self.handoff_left > 0:  # R16: the oracle's first steps of a hand-off episode
             kind, self.handoff_left = "scripted", self.handoff_left - 1
+        by_oracle = False  # R17: whether the step's action is exactly the oracle's (scripted, not mixed)
         if kind is None:
             action = self.agent.act(self.episode, "train")
         else:
@@ -433,6 +442,7 @@ class OnlineLoop:
             action = None
             if self.oracle is not None:  # the oracle's action in scripted and mixed episodes
                 action = scripted_action(kind, self.oracle, self.info, self.rng, space.low, space.high)
+                by_oracle = kind == "scripted"
             if action is None:
                 action = self.rng.uniform(space.low, space.high).astype(np.float32)
         obs, reward, terminated, truncated, info = self.recorder.step(action)
@@ -442,9 +452,14 @@ class OnlineLoop:
         self.need_reset = terminated or truncated
         if self.agent.uses_slot_cache or not self.need_reset:  # the cache needs the last frame's slots too
             self.episode = self.agent.observe(self.episode, obs, False, info)
-        self.replay.add(obs, action, float(reward), False, self.need_reset, **_cached(self.agent, self.episode))
+        cached = _cached(self.agent, self.episode)
+        self.replay.add(obs, action, float(reward), False, self.need_reset, **cached, **self._flag(by_oracle))
         if self.need_reset:
             self.last_return = self.recorder.last_record.return_
+
+    def _flag(self, by_oracle: bool) -> dict[str, bool]:
+        """The replay's oracle flag for a step (R17), where the buffer keeps them."""
+        return {"oracle": by_oracle} if "oracle" in self.replay.arrays else {}
 
     def _update_due(self) -> bool:
         return (

@@ -69,6 +69,10 @@ class TrainRun:
     replay_actor_weight: float | None = None
     """R15: weight of the actor's extra loss on replayed actions whose λ-return beats the critic's value
     (default: the preset's, 0 = off, paper; a deviation)"""
+    oracle_bc_weight: float | None = None
+    """R17: weight of the actor's extra loss pulling its mean to the oracle's recorded actions, at the replayed
+    steps the oracle played (R12, R13, R16); needs one of them (default: the preset's, 0 = off, paper; a
+    deviation: the actor then learns from the oracle's actions too)"""
     entropy_weight: float | None = None
     """the actor's entropy weight η (default: the preset's, 3e-4 as the reference code)"""
     num_slots: int | None = None
