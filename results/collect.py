@@ -105,6 +105,9 @@ ADDED_LATER = {
     "learn.actor_gradient": '"dynamics"',
     "learn.replay_actor_weight": "0.0",
     "learn.oracle_bc_weight": "0.0",
+    "loop.actor_pretrain_updates": "0",
+    "loop.actor_pretrain_lr": "0.001",
+    "loop.actor_pretrain_batch": "32",
 }
 
 

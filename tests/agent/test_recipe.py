@@ -253,6 +253,8 @@ def test_r17_pulls_the_actor_mean_to_the_oracle_actions_only_where_flagged():
     mean moves to it; with R17 and no step flagged, or without R17, it does not."""
     import dataclasses as dc
 
+    from sold_agent.behavior.actor import replay_policy
+
     target = torch.tensor([0.6, -0.6, 0.4, 0.0])
     distances = {}
     for weight, flagged in ((0.0, True), (1.0, False), (1.0, True)):
@@ -267,7 +269,7 @@ def test_r17_pulls_the_actor_mean_to_the_oracle_actions_only_where_flagged():
             metrics: dict[str, float] = {}
             agent._train_behavior(slots, actions, metrics, rewards, oracle)
         with torch.no_grad():
-            mean = agent.actor(slots, start=1).mean  # (8, 4, 4)
+            mean = replay_policy(agent.actor, slots, 0, 2).mean  # (8, 4, 4): what the term trained
         distances[weight, flagged] = float((mean - target).norm(dim=-1).mean())
         if weight:
             assert metrics["actor/bc_share"] == float(flagged)
@@ -278,6 +280,34 @@ def test_r17_pulls_the_actor_mean_to_the_oracle_actions_only_where_flagged():
         agent._train_behavior(slots, actions, {}, rewards)
     with pytest.raises(ValueError, match="oracle_bc_weight must be >= 0"):
         LearnConfig(oracle_bc_weight=-1.0)
+
+
+def test_r17_is_wired_to_the_action_after_each_frame_and_its_own_flag(monkeypatch):
+    """The term compares the actor's mean at frame t (frames 0 .. T − 2, R6's window) with actions[:, t + 1]
+    under oracle[:, t + 1]: actions and flags that differ per frame pin the offsets."""
+    import sold_agent.agent as agent_module
+    from sold_agent.behavior.actor import replay_policy
+
+    torch.manual_seed(0)
+    chosen = preset("debug", "state")  # T = 5
+    learn = dataclasses.replace(chosen.learn, oracle_bc_weight=1.0, actor_window=2)
+    agent = SOLDAgent(dataclasses.replace(chosen, learn=learn), action_dim=4)
+    slots = torch.randn(2, 5, 3, FEATURES)
+    actions = torch.linspace(-0.9, 0.9, 5)[None, :, None].expand(2, 5, 4).clone()  # actions[:, j] = j's
+    oracle = torch.tensor([[False, True, False, True, True], [True, False, True, False, False]])
+    seen = {}
+
+    def capture(means, taken, flags):
+        seen["means"], seen["taken"], seen["flags"] = means, taken, flags
+        return means.sum() * 0.0, {}
+
+    monkeypatch.setattr(agent_module, "oracle_bc_loss", capture)
+    with torch.no_grad():  # before the update changes the actor
+        expected = replay_policy(agent.actor, slots, 0, 2).mean
+    agent._train_behavior(slots, actions, {}, torch.zeros(2, 5), oracle)
+    torch.testing.assert_close(seen["means"].detach(), expected)
+    torch.testing.assert_close(seen["taken"], actions[:, 1:])
+    assert torch.equal(seen["flags"], oracle[:, 1:])
 
 
 def test_a_train_step_with_r17_reads_the_window_flags():
@@ -447,10 +477,12 @@ def test_a_train_step_with_r14_and_r15_logs_both_and_stays_finite():
     assert {"train/actor_replay_loss", "actor/replay_better_share", "train/actor_return_loss"} <= set(metrics)
 
 
-@pytest.mark.parametrize("flags", [{}, {"actor_gradient": "reinforce", "replay_actor_weight": 1.0}])
+@pytest.mark.parametrize(
+    "flags", [{}, {"actor_gradient": "reinforce", "replay_actor_weight": 1.0}, {"oracle_bc_weight": 1.0}]
+)
 def test_actor_loss_gradients_reach_no_dynamics_reward_or_critic_parameter(flags):
     """In a real train_step: the actor's backward leaves every other model's gradients as they were (the
-    paper's estimator, and R14 with R15)."""
+    paper's estimator, R14 with R15, and R17 on a window whose steps are all the oracle's)."""
     torch.manual_seed(0)
     chosen = preset("debug")
     agent = SOLDAgent(dataclasses.replace(chosen, learn=dataclasses.replace(chosen.learn, **flags)), action_dim=4)
@@ -469,7 +501,10 @@ def test_actor_loss_gradients_reach_no_dynamics_reward_or_critic_parameter(flags
         checked.append(True)
 
     agent._step = checking.__get__(agent)
-    agent.train_step(window(2, 5))
+    data = window(2, 5)
+    if flags.get("oracle_bc_weight"):
+        data.oracle = np.ones((2, 5), bool)
+    agent.train_step(data)
     assert checked == [True]
 
 

@@ -744,6 +744,10 @@ def test_r17_flags_mark_exactly_the_oracle_steps_and_a_split_run_resumes_them(tm
             train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=bad))
     with pytest.raises(ValueError, match="none would be played"):
         train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=1.0))
+    with pytest.raises(ValueError, match="with 25 seed steps of episodes of 25 none would be played"):
+        train(
+            run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=1.0, seed_policy="thirds", seed_steps=25)
+        )
     assert not (tmp_path / "bad").exists()
     assert _legacy_config({"learn": {"entropy": 3e-4}})["learn"]["oracle_bc_weight"] == 0.0
     flags = {"seed_policy": "thirds", "seed_steps": 75, "scripted_every": 3, "handoff_every": 2}
@@ -778,6 +782,74 @@ def test_r17_flags_mark_exactly_the_oracle_steps_and_a_split_run_resumes_them(tm
     assert np.array_equal(np.asarray(again), flagged)
     assert records(split, "episodes.jsonl") == records(out, "episodes.jsonl")
     _a_checkpoint_without_resumes(tmp_path, "learn.oracle_bc_weight", {"oracle_bc_weight": 1.0}, flags)
+
+
+def test_r18_clones_the_oracle_seed_steps_once_at_the_first_update_and_a_split_run_resumes_exactly(tmp_path):
+    """R18 (--actor-pretrain N): N behaviour-cloning updates of the actor alone, once, right after the seed
+    steps; the imitation error falls over them; the actor then differs from R17's alone; a run split inside
+    the seed steps resumes to the same episodes; bad flags are refused."""
+    from sold_agent.config import LoopConfig
+    from sold_agent.train.loop import _legacy_config
+
+    for bad in ({"actor_pretrain_updates": -1}, {"actor_pretrain_batch": 0}, {"actor_pretrain_lr": 0.0}):
+        with pytest.raises(ValueError, match="actor_pretrain_updates must be >= 0"):
+            LoopConfig(**bad)
+    thirds = {"seed_policy": "thirds", "seed_steps": 75}
+    with pytest.raises(ValueError, match=r"--actor-pretrain \(R18\) clones the oracle's seed steps"):
+        train(run(tmp_path / "bad", None, autoencoder="state", actor_pretrain=10, **thirds))
+    with pytest.raises(ValueError, match=r"--actor-pretrain \(R18\) clones"):
+        train(
+            run(tmp_path / "bad", None, autoencoder="state", actor_pretrain=10, oracle_bc_weight=1.0, scripted_every=3)
+        )
+    with pytest.raises(ValueError, match="--actor-pretrain -1: actor_pretrain_updates must be >= 0"):
+        train(run(tmp_path / "bad", None, autoencoder="state", actor_pretrain=-1, oracle_bc_weight=1.0, **thirds))
+    assert not (tmp_path / "bad").exists()
+    assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["actor_pretrain_updates"] == 0
+    flags = {"oracle_bc_weight": 1.0, **thirds}
+    out, plain = tmp_path / "r18", tmp_path / "r17"
+    train(run(out, None, autoencoder="state", steps=150, actor_pretrain=60, **flags))
+    train(run(plain, None, autoencoder="state", steps=150, **flags))
+    rows = [r for r in records(out, "metrics.jsonl") if "pretrain/actor_bc_loss_first" in r]
+    assert len(rows) == 1 and rows[0]["step"] <= 100  # once, in the log line after the seed steps
+    assert rows[0]["pretrain/actor_bc_loss_last"] < rows[0]["pretrain/actor_bc_loss_first"]
+    assert not any("pretrain/actor_bc_loss_first" in r for r in records(plain, "metrics.jsonl"))
+    assert json.loads((out / "config.json").read_text())["loop"]["actor_pretrain_updates"] == 60
+    actors = [torch.load(p / "checkpoints" / "latest.pt", weights_only=True)["agent"]["model"] for p in (out, plain)]
+    assert any(not torch.equal(actors[0][k], actors[1][k]) for k in actors[0] if k.startswith("actor."))
+    split = tmp_path / "split"
+    train(run(split, None, autoencoder="state", steps=50, actor_pretrain=60, **flags))
+    train(run(split, None, autoencoder="state", steps=150, actor_pretrain=60, resume=True, **flags))
+    assert records(split, "episodes.jsonl") == records(out, "episodes.jsonl")
+    _a_checkpoint_without_resumes(tmp_path, "loop.actor_pretrain_updates", {"actor_pretrain": 10}, flags)
+
+
+def test_bc_offline_trains_the_actor_on_the_oracle_steps_alone_and_refuses_runs_without_flags(tmp_path, monkeypatch):
+    """results/bc_offline.py on a small R17 run: scores before the first update and every ``every``, its
+    imitation error falls, ``--fresh`` starts from another actor, and a run without R17's flags is refused."""
+    import sys
+
+    import results.bc_offline as bc_offline
+
+    flags = {"seed_policy": "thirds", "seed_steps": 75, "scripted_every": 3}
+    out = tmp_path / "r17"
+    train(run(out, None, autoencoder="state", steps=150, oracle_bc_weight=1.0, **flags))
+    rows = {}
+    for fresh in (False, True):
+        target = tmp_path / f"bc{fresh}.json"
+        argv = [str(out), "--updates", "40", "--every", "20", "--episodes", "1", "--lr", "1e-2", "--out", str(target)]
+        monkeypatch.setattr(sys, "argv", ["bc_offline", *argv, *(["--fresh"] if fresh else [])])
+        bc_offline.main()
+        summary = json.loads(target.read_text())
+        rows[fresh] = summary["rows"]
+        assert [r["updates"] for r in rows[fresh]] == [0, 20, 40] and rows[fresh][0]["bc_loss"] is None
+        assert rows[fresh][2]["bc_loss"] < rows[fresh][1]["bc_loss"]
+        assert summary["oracle_steps"] == 25  # seed episode 1; R13's episode 5 is a mixed one (5 // 3 odd)
+    assert rows[True][1]["bc_loss"] != rows[False][1]["bc_loss"]
+    plain = tmp_path / "plain"
+    train(run(plain, None, autoencoder="state", steps=25))
+    monkeypatch.setattr(sys, "argv", ["bc_offline", str(plain)])
+    with pytest.raises(SystemExit, match="has no oracle flags"):
+        bc_offline.main()
 
 
 def test_load_state_run_attaches_the_env_and_refuses_runs_on_other_slots(tmp_path, monkeypatch):

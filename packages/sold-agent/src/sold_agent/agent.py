@@ -312,6 +312,24 @@ class SOLDAgent(nn.Module):
             }
         )
 
+    def pretrain_actor(self, window: Window, optimizer: torch.optim.Optimizer) -> float:
+        """R18: one behaviour-cloning update of the actor alone on a replay window with oracle flags (B, T):
+        R17's loss, the actor's clip, the caller's optimizer. -> the loss (0 for a window without oracle steps,
+        which then changes nothing)."""
+        if window.oracle is None or window.slots is None:
+            raise ValueError("actor pre-training (R18) needs windows with slots and oracle flags")
+        self.actor.train()
+        slots = torch.as_tensor(window.slots, device=self.device)
+        actions = torch.as_tensor(window.action[:, 1:], device=self.device)
+        oracle = torch.as_tensor(window.oracle[:, 1:], device=self.device)
+        means = replay_policy(self.actor, slots, 0, self.preset.learn.actor_window).mean  # (B, T − 1, A)
+        loss, _ = oracle_bc_loss(means, actions, oracle)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.clips["actor"])
+        optimizer.step()
+        return loss.item()
+
     def train_step(self, window: Window) -> dict[str, float]:
         """One SOLD update on a replay window (obs (B, T, H, W, 3) uint8 etc., T = context + horizon): the
         steps of agent.md §7 in order. With the slot cache (R2) or state slots (R5) the window's stored

@@ -286,7 +286,7 @@ class LearnConfig:
             raise ValueError(f"actor_gradient must be one of {list(ACTOR_GRADIENTS)}, got {self.actor_gradient!r}")
         if not self.replay_actor_weight >= 0:  # also refuses nan
             raise ValueError(f"replay_actor_weight must be >= 0, got {self.replay_actor_weight}")
-        if not self.oracle_bc_weight >= 0:
+        if not self.oracle_bc_weight >= 0:  # also refuses nan
             raise ValueError(f"oracle_bc_weight must be >= 0, got {self.oracle_bc_weight}")
         if not self.entropy >= 0:  # also refuses nan
             raise ValueError(f"the entropy weight must be >= 0, got {self.entropy}")
@@ -330,6 +330,13 @@ class LoopConfig:
     # steps; with learn.behavior_after ≥ this they train only the world model, so that the actor starts on
     # dynamics that know what an action does (0: none, paper)
     world_model_updates: int = 0
+    # R18 (ours, off in every preset): this many behaviour-cloning updates of the actor alone at the first
+    # training point, before R4's burst, on R17's loss over replay windows (the oracle's seed steps, R12),
+    # with their own Adam at actor_pretrain_lr on batches of actor_pretrain_batch windows: MoDem's policy
+    # pre-training from demonstrations (Hansen et al., ICLR 2023). Needs learn.oracle_bc_weight > 0 (0: none)
+    actor_pretrain_updates: int = 0
+    actor_pretrain_lr: float = 1e-3
+    actor_pretrain_batch: int = 32
     pretrain_episodes: int = 400  # random episodes for SAVi pre-training when train gets no --savi ...
     # ... unless this is > 0: then that many frames, as episodes of 26 frames (paper, appendix "SAVi
     # Pretraining": about a million frames; 1,000,000 / 26 -> 38,462 episodes, ~12 GB of pixels)
@@ -345,6 +352,10 @@ class LoopConfig:
             raise ValueError(f"seed_steps must be >= 0, got {self.seed_steps}")
         if self.handoff_every < 0:
             raise ValueError(f"handoff_every must be >= 0 (0: off), got {self.handoff_every}")
+        if self.actor_pretrain_updates < 0 or self.actor_pretrain_batch < 1 or not self.actor_pretrain_lr > 0:
+            raise ValueError(
+                "actor_pretrain_updates must be >= 0 (0: off), actor_pretrain_batch >= 1 and actor_pretrain_lr > 0"
+            )
         if self.handoff_every and self.scripted_every and math.gcd(self.handoff_every, self.scripted_every) > 1:
             raise ValueError(
                 f"handoff_every ({self.handoff_every}) must be coprime with scripted_every ({self.scripted_every}): "

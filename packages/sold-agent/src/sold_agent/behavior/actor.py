@@ -57,8 +57,9 @@ class Actor(nn.Module):
 
 def replay_policy(actor: nn.Module, slots: torch.Tensor, first: int, window: int) -> Independent:
     """slots (B, T, N, D) of a replay window -> the actor's distribution at each frame t = first .. T − 2,
-    batch shape (B, T − 1 − first), given the window's frames up to t as acting shows them: all of them, or
-    the last ``window`` (R6)."""
+    batch shape (B, T − 1 − first), given the window's frames up to t (at most the last ``window``, R6; all
+    of them with 0). A frame near the window's start sees fewer frames than the actor saw when acting there,
+    mid-episode."""
     t_len = slots.shape[1]
     if window <= 0:  # the SAT is block-causal over steps: step t's output sees frames 0 .. t only
         return actor(slots[:, :-1], start=first)

@@ -15,11 +15,18 @@ from __future__ import annotations
 import torch
 
 
-def oracle_bc_loss(means: torch.Tensor, actions: torch.Tensor, oracle: torch.Tensor) -> tuple[torch.Tensor, dict]:
+def oracle_bc_loss(
+    means: torch.Tensor, actions: torch.Tensor, oracle: torch.Tensor
+) -> tuple[torch.Tensor, dict[str, float]]:
     """means, actions (B, K, A): the actor's mean at frames t and the recorded action taken there; oracle
-    (B, K) bool, whether the oracle took it. -> (Σ m·‖μ − a‖² / max(1, Σ m), metrics): 0 where no step is the
-    oracle's, so a window of the actor's own steps adds nothing."""
+    (B, K) bool, whether the oracle took it. -> (Σ m·‖μ − a‖² / max(1, Σ m), metrics): the mean over the
+    oracle's steps, whatever their share of the batch (so its weight does not fall as they get rarer), and
+    0 where no step is the oracle's, so a batch of the actor's own steps adds nothing. The error is logged
+    only for batches that hold an oracle step, so that those zeros do not pull its curve down."""
     mask = oracle.float()
-    squared = ((means - actions.detach()) ** 2).sum(-1)  # (B, K)
+    squared = ((means - actions) ** 2).sum(-1)  # (B, K)
     loss = (mask * squared).sum() / mask.sum().clamp_min(1.0)
-    return loss, {"train/actor_bc_loss": loss.item(), "actor/bc_share": mask.mean().item()}
+    metrics = {"actor/bc_share": mask.mean().item()}
+    if mask.sum() > 0:
+        metrics["train/actor_bc_loss"] = loss.item()
+    return loss, metrics

@@ -31,8 +31,8 @@ def replay_log_probs(
     actor: nn.Module, slots: torch.Tensor, actions: torch.Tensor, context: int, window: int
 ) -> torch.Tensor:
     """slots (B, T, N, D), actions (B, T, A) with actions[:, j] leading to frame j. -> (B, T − C) log π of the
-    recorded action at each frame t = C − 1 .. T − 2 given the window's frames up to t, as imagination shows
-    them to the actor: all of them, or the last ``window`` (R6)."""
+    recorded action at each frame t = C − 1 .. T − 2 given the window's frames up to t (at most the last
+    ``window``, R6; all of them with 0)."""
     return replay_policy(actor, slots, context - 1, window).log_prob(actions[:, context:])
 
 

@@ -171,6 +171,9 @@ LEGACY_DEFAULTS = {
     "learn.actor_gradient": "dynamics",  # train runs: the actor's gradient went through the dynamics before R14
     "learn.replay_actor_weight": 0.0,  # train runs: no replay term in the actor's loss before R15
     "learn.oracle_bc_weight": 0.0,  # train runs: the actor did not imitate the oracle's steps before R17
+    "loop.actor_pretrain_updates": 0,  # train runs: no behaviour-cloning pre-training of the actor before R18
+    "loop.actor_pretrain_lr": 1e-3,
+    "loop.actor_pretrain_batch": 32,
 }
 
 

@@ -233,6 +233,16 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
         )
     if run.oracle_bc_weight is not None:
         learn = dataclasses.replace(learn, oracle_bc_weight=_weight("--oracle-bc-weight", run.oracle_bc_weight))
+    if run.actor_pretrain is not None:
+        try:
+            loop = dataclasses.replace(loop, actor_pretrain_updates=run.actor_pretrain)
+        except ValueError as error:
+            raise ValueError(f"--actor-pretrain {run.actor_pretrain}: {error}") from error
+    if loop.actor_pretrain_updates and not (learn.oracle_bc_weight > 0 and loop.seed_policy != "random"):
+        raise ValueError(
+            "--actor-pretrain (R18) clones the oracle's seed steps: it needs --oracle-bc-weight (R17) and "
+            "--seed-policy thirds (R12)"
+        )
     if learn.oracle_bc_weight > 0 and loop.seed_policy == "random" and not (loop.scripted_every or loop.handoff_every):
         raise ValueError(
             "--oracle-bc-weight (R17) imitates the oracle's steps, but none would be played: "
@@ -331,6 +341,14 @@ class OnlineLoop:
             (out / "config.json").write_text(json.dumps({**self.config, "hardware": hardware()}, indent=2) + "\n")
         self.writer = RunWriter(out)
         episode_len = int(self.env.unwrapped.max_episode_steps)
+        loop = self.loop
+        if chosen.learn.oracle_bc_weight > 0 and not (loop.scripted_every or loop.handoff_every):
+            if loop.seed_steps <= episode_len:  # R12's seed episode 1, the first scripted one, would never start
+                raise ValueError(
+                    f"--oracle-bc-weight (R17) imitates the oracle's steps, but with {loop.seed_steps} seed steps "
+                    f"of episodes of {episode_len} none would be played: more seed steps, --scripted-every or "
+                    "--handoff-every"
+                )
         slot_shape = None
         if agent.uses_slot_cache:
             num_slots = agent.state_slots.num_slots if agent.state_slots else chosen.savi.num_slots
@@ -442,7 +460,7 @@ class OnlineLoop:
             action = None
             if self.oracle is not None:  # the oracle's action in scripted and mixed episodes
                 action = scripted_action(kind, self.oracle, self.info, self.rng, space.low, space.high)
-                by_oracle = kind == "scripted"
+                by_oracle = kind == "scripted" and action is not None
             if action is None:
                 action = self.rng.uniform(space.low, space.high).astype(np.float32)
         obs, reward, terminated, truncated, info = self.recorder.step(action)
@@ -472,6 +490,8 @@ class OnlineLoop:
         """``updates`` SOLD updates on replay windows (plus, the first time, the world-model burst of R4);
         the report PNGs on the first update after an evaluation."""
         burst = self.loop.world_model_updates if self.agent.updates == 0 else 0
+        if self.agent.updates == 0 and self.loop.actor_pretrain_updates:
+            self.pretrain_actor()
         for _ in range(self.loop.updates + burst):
             window = self.replay.sample(self.learn.batch_size, self.learn.seq_len, self.generator)
             for key, value in self.agent.train_step(window).items():
@@ -487,6 +507,24 @@ class OnlineLoop:
                     save_png(image, self.out / "images" / f"{name}_{self.step * self.repeat}.png")
                     self.log_file.image(f"report/{name}", image, self.step)
                 self.pending_report = False
+
+    def pretrain_actor(self) -> None:
+        """R18: the actor's behaviour-cloning updates at the first training point, with their own Adam (it
+        lives for these updates only, all inside one agent step); logs the mean imitation error of the first
+        and the last tenth of them (``pretrain/actor_bc_loss_first``, ``_last``) and prints both."""
+        loop = self.loop
+        optimizer = torch.optim.Adam(self.agent.actor.parameters(), lr=loop.actor_pretrain_lr)
+        losses = []
+        for _ in range(loop.actor_pretrain_updates):
+            window = self.replay.sample(loop.actor_pretrain_batch, self.learn.seq_len, self.generator)
+            losses.append(self.agent.pretrain_actor(window, optimizer))
+        tenth = max(1, len(losses) // 10)
+        first, last = float(np.mean(losses[:tenth])), float(np.mean(losses[-tenth:]))
+        self.sums["pretrain/actor_bc_loss_first"] = [first, 1]
+        self.sums["pretrain/actor_bc_loss_last"] = [last, 1]
+        tqdm.write(
+            f"R18: {len(losses)} behaviour-cloning updates of the actor, imitation error {first:.3f} -> {last:.3f}"
+        )
 
     def log(self) -> None:
         """Means of the update metrics since the last line (each over the updates that logged it)."""

@@ -73,6 +73,10 @@ class TrainRun:
     """R17: weight of the actor's extra loss pulling its mean to the oracle's recorded actions, at the replayed
     steps the oracle played (R12, R13, R16); needs one of them (default: the preset's, 0 = off, paper; a
     deviation: the actor then learns from the oracle's actions too)"""
+    actor_pretrain: int | None = None
+    """R18: behaviour-cloning updates of the actor alone on the oracle's seed steps at the first training
+    point, before the world-model burst (default: the preset's, 0 = none, paper); needs --oracle-bc-weight
+    (R17) and R12's --seed-policy thirds (a deviation: MoDem's policy pre-training from demonstrations)"""
     entropy_weight: float | None = None
     """the actor's entropy weight η (default: the preset's, 3e-4 as the reference code)"""
     num_slots: int | None = None
