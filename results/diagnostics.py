@@ -101,7 +101,7 @@ def run_figure(run: Path, title: str | None = None) -> Figure:
     s, v = series(metrics, "train/actor_bc_loss")
     if len(s):  # R17: the actor's squared error against the oracle's recorded actions
         twin.plot(s, v, color="C8", ls="--", label="R17 error to the oracle's actions")
-    twin.set_ylabel("action std")
+    twin.set_ylabel("action std; R17 squared error" if len(s) else "action std")
     ax.set_title("actor")
     ax.legend(loc="upper right", fontsize=8)
     twin.legend(loc="lower left", fontsize=8)
