@@ -4,14 +4,14 @@
 
 Needs the agent's venv (torch) and a `sold-agent train --autoencoder state --oracle-bc-weight W` run: its
 checkpoints/latest.pt holds the replay with R17's oracle flags. The run's actor (``--fresh``: a newly
-initialised one, from ``--seed``) is trained on replay windows with R17's loss alone: the squared error of
-its mean against the oracle's recorded actions at the oracle's steps. There is no return term and no
-world-model update; Adam at ``--lr``, the run's actor clip, batches of ``--batch`` windows of the run's
-length, drawn with a generator seeded with ``--seed``. Before the first update and every ``--every`` updates
-the actor plays ``--episodes`` eval-mode episodes from their own start and as many after 5 oracle steps
-(``handoff_eval``), on seeds ``--seed`` on (default 8,800,000: disjoint from training and from the evaluation
-seeds 123-222). It tells whether the oracle's steps in the replay are enough to teach the approach to the
-block, apart from what the return term does to it.
+initialised one, from ``--seed``) is trained on replay windows with R17's loss alone: the squared error of its
+mean against the oracle's recorded actions at the oracle's steps. There is no return term and no world-model
+update (``SOLDAgent.pretrain_actor``, R18's update); Adam at ``--lr``, the run's actor clip, batches of
+``--batch`` windows of the run's length, drawn with a generator seeded with ``--seed``. Before the first
+update and every ``--every`` updates the actor plays ``--episodes`` eval-mode episodes from their own start
+and as many after 5 oracle steps (``handoff_eval``), on seeds ``--seed`` on (default 8,800,000: disjoint from
+training and from the evaluation seeds 123-222). It tells whether the oracle's steps in the replay are enough
+to teach the approach to the block, apart from what the return term does to it.
 
 Prints one JSON row per score and writes them all to OUT.
 """
@@ -29,8 +29,6 @@ import torch
 from results.handoff_eval import handoff_episode
 from results.state_run import load_state_run
 from sold_agent.agent import SOLDAgent
-from sold_agent.behavior.actor import replay_policy
-from sold_agent.behavior.imitation import oracle_bc_loss
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.train.checkpoint import load_checkpoint
 
@@ -100,18 +98,10 @@ def main() -> None:
                 losses = []
             if update == args.updates:
                 break
-            agent.train()
             window = replay.sample(args.batch, learn.seq_len, generator)
-            slots = torch.as_tensor(window.slots)
-            means = replay_policy(agent.actor, slots, 0, learn.actor_window).mean  # (B, T − 1, A)
-            actions, oracle = torch.as_tensor(window.action[:, 1:]), torch.as_tensor(window.oracle[:, 1:])
-            loss, _ = oracle_bc_loss(means, actions, oracle)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(agent.actor.parameters(), learn.clip_actor)
-            optimizer.step()
-            if oracle.any():
-                losses.append(loss.item())
+            loss = agent.pretrain_actor(window, optimizer)  # R18's update: R17's loss alone, the actor's clip
+            if window.oracle[:, 1:].any():
+                losses.append(loss)
     finally:
         env.close()
     summary = {

@@ -742,9 +742,11 @@ def test_r17_flags_mark_exactly_the_oracle_steps_and_a_split_run_resumes_them(tm
     for bad in (-1.0, float("nan")):
         with pytest.raises(ValueError, match="--oracle-bc-weight must be >= 0"):
             train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=bad))
-    with pytest.raises(ValueError, match="none would be played"):
+    with pytest.raises(ValueError, match=r"none would be played \(seed policy random"):
         train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=1.0))
-    with pytest.raises(ValueError, match="with 25 seed steps of episodes of 25 none would be played"):
+    with pytest.raises(
+        ValueError, match=r"none would be played \(seed policy thirds, 25 seed steps of episodes of 25\)"
+    ):
         train(
             run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=1.0, seed_policy="thirds", seed_steps=25)
         )

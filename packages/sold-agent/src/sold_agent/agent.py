@@ -283,8 +283,7 @@ class SOLDAgent(nn.Module):
         if learn.oracle_bc_weight > 0:  # R17: at frames 0 .. T − 2, the action leading to frame t + 1
             if oracle is None:
                 raise ValueError("oracle_bc_weight > 0 (R17) needs the window's oracle flags")
-            means = replay_policy(self.actor, slots, 0, learn.actor_window).mean  # (B, T − 1, A)
-            bc_loss, bc_metrics = oracle_bc_loss(means, actions[:, 1:], oracle[:, 1:])
+            bc_loss, bc_metrics = self._imitation_loss(slots, actions, oracle)
             loss = loss + learn.oracle_bc_weight * bc_loss
             actor_metrics.update(bc_metrics)
         self._step("actor", loss, metrics, "actor")
@@ -312,6 +311,14 @@ class SOLDAgent(nn.Module):
             }
         )
 
+    def _imitation_loss(
+        self, slots: torch.Tensor, actions: torch.Tensor, oracle: torch.Tensor
+    ) -> tuple[torch.Tensor, dict[str, float]]:
+        """R17's loss on a replay window: slots (B, T, N, D), actions (B, T, A), oracle flags (B, T); the
+        actor's mean at frames 0 .. T − 2 against the recorded action leading to frame t + 1."""
+        means = replay_policy(self.actor, slots, 0, self.preset.learn.actor_window).mean  # (B, T − 1, A)
+        return oracle_bc_loss(means, actions[:, 1:], oracle[:, 1:])
+
     def pretrain_actor(self, window: Window, optimizer: torch.optim.Optimizer) -> float:
         """R18: one behaviour-cloning update of the actor alone on a replay window with oracle flags (B, T):
         R17's loss, the actor's clip, the caller's optimizer. -> the loss (0 for a window without oracle steps,
@@ -319,11 +326,10 @@ class SOLDAgent(nn.Module):
         if window.oracle is None or window.slots is None:
             raise ValueError("actor pre-training (R18) needs windows with slots and oracle flags")
         self.actor.train()
-        slots = torch.as_tensor(window.slots, device=self.device)
-        actions = torch.as_tensor(window.action[:, 1:], device=self.device)
-        oracle = torch.as_tensor(window.oracle[:, 1:], device=self.device)
-        means = replay_policy(self.actor, slots, 0, self.preset.learn.actor_window).mean  # (B, T − 1, A)
-        loss, _ = oracle_bc_loss(means, actions, oracle)
+        slots, actions, oracle = (
+            torch.as_tensor(array, device=self.device) for array in (window.slots, window.action, window.oracle)
+        )
+        loss, _ = self._imitation_loss(slots, actions, oracle)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.clips["actor"])

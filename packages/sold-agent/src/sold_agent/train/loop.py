@@ -243,11 +243,6 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
             "--actor-pretrain (R18) clones the oracle's seed steps: it needs --oracle-bc-weight (R17) and "
             "--seed-policy thirds (R12)"
         )
-    if learn.oracle_bc_weight > 0 and loop.seed_policy == "random" and not (loop.scripted_every or loop.handoff_every):
-        raise ValueError(
-            "--oracle-bc-weight (R17) imitates the oracle's steps, but none would be played: "
-            "add --seed-policy thirds, --scripted-every or --handoff-every"
-        )
     savi = chosen.savi
     if run.num_slots is not None:
         if run.autoencoder != "savi":
@@ -342,13 +337,15 @@ class OnlineLoop:
         self.writer = RunWriter(out)
         episode_len = int(self.env.unwrapped.max_episode_steps)
         loop = self.loop
-        if chosen.learn.oracle_bc_weight > 0 and not (loop.scripted_every or loop.handoff_every):
-            if loop.seed_steps <= episode_len:  # R12's seed episode 1, the first scripted one, would never start
-                raise ValueError(
-                    f"--oracle-bc-weight (R17) imitates the oracle's steps, but with {loop.seed_steps} seed steps "
-                    f"of episodes of {episode_len} none would be played: more seed steps, --scripted-every or "
-                    "--handoff-every"
-                )
+        # R17 needs oracle steps: R13's or R16's episodes, or R12's scripted seed episode 1 (it starts at step
+        # episode_len, so only within more seed steps than one episode)
+        seeded = loop.seed_policy != "random" and loop.seed_steps > episode_len
+        if chosen.learn.oracle_bc_weight > 0 and not (loop.scripted_every or loop.handoff_every or seeded):
+            raise ValueError(
+                f"--oracle-bc-weight (R17) imitates the oracle's steps, but none would be played (seed policy "
+                f"{loop.seed_policy}, {loop.seed_steps} seed steps of episodes of {episode_len}): add --seed-policy "
+                "thirds with more seed steps than one episode, --scripted-every or --handoff-every"
+            )
         slot_shape = None
         if agent.uses_slot_cache:
             num_slots = agent.state_slots.num_slots if agent.state_slots else chosen.savi.num_slots
