@@ -35,12 +35,14 @@ install-results: .venv-results/.installed  # the results scripts (rliable, matpl
 	touch $@
 
 # The runs behind the tables: one per method, task and seed (results/README.md says which committed runs are
-# superseded: the Push run from before R11, the Reach-Specific-Relative run at 15,000 steps it continued)
+# superseded: the Push run from before R11, the Reach-Specific-Relative run at 15,000 steps it continued, R18's run
+# at 10,500 steps that sold_state_r18_resumed continued to 23,500)
 TABLE_RUNS = results/bounds results/sold_cpu_recipe/sold results/sold_cpu_recipe/sold-state/SOLD-ReachSpecific-v0 \
 	results/dreamerv3_cpu results/sold_state_reach_family/sold-state/SOLD-ReachDistinct-v0 \
 	results/sold_state_reach_family/sold-state/SOLD-ReachDistinctGroups-v0 results/sold_state_relative_30k \
 	results/sold_state_push results/sold_state_r12 results/sold_state_r13 results/sold_state_r14 \
-	results/sold_state_r15 results/sold_state_r16 results/sold_state_r17 results/sold_state_r18
+	results/sold_state_r15 results/sold_state_r16 results/sold_state_r17 results/sold_state_r18_resumed \
+	results/sold_state_r18_w10
 # Runs the CPU table lists beside those, kept out of Table 1: this one differs from results/sold_cpu_recipe/sold
 # only in its SAVi, so both are labelled by their savi_checkpoint (results.collect), and Table 1 keeps one sold
 CPU_TABLE_EXTRA = results/sold_pixel_savi4245

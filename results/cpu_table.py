@@ -132,21 +132,55 @@ def _duration(seconds: float) -> str:
     return f"{minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f"{minutes} min"
 
 
+def restarts(run: Run) -> list[tuple[float, float]] | None:
+    """The simulator-step spans in which a resumed run's process started again, from its ``metrics.jsonl``
+    (the agent's log: its ``wall_time`` counts from each process start, so it drops at a resume, between
+    the lines at agent steps s and s'; the span is [s, s') times the action repeat, and holds the end of the
+    episode the resumed checkpoint was written after). None without that log."""
+    folder = getattr(run, "path", None)
+    path = Path(folder) / "metrics.jsonl" if folder is not None else None
+    if path is None or not path.is_file():
+        return None
+    repeat = getattr(run.info, "action_repeat", 1) or 1
+    points = []
+    for line in path.read_text().splitlines():
+        row = json.loads(line) if line.strip() else {}
+        if "wall_time" in row and "train/num_steps" in row:
+            points.append((float(row["train/num_steps"]), float(row["wall_time"])))
+    if not points:
+        return None
+    return [(a[0] * repeat, b[0] * repeat) for a, b in itertools.pairwise(points) if b[1] < a[1]]
+
+
 def wall_time(run: Run) -> str:
     """Training wall time, as '1 h 35 min'; '–' for the bounds or when unknown.
 
-    From run.json's start to its end. A gap of more than ``PAUSE_S`` between two episodes' end times is a
-    pause between the segments of a resumed run, and is left out (the cell says how many), with the tail of
-    the segment before it; so is such a gap after the last episode (a run stopped, then closed later at its
-    last checkpoint's budget). The time before the first episode (a pre-training, say) always counts."""
+    From run.json's start to its end, less the pauses between the segments of a resumed run (the cell says
+    how many). A pause is a gap of more than ``PAUSE_S`` between two episodes' end times, left out with the
+    tail of the segment before it and the head of the one after. Where the run has the agent's
+    ``metrics.jsonl``, the gaps around its process restarts (``restarts``) are the pauses, however short,
+    and a long gap without one is training (R4's world-model burst with R18's cloning takes 15 min);
+    without that log, every long gap is a pause. So is a long gap after the last episode (a run stopped,
+    then closed later at its last checkpoint's budget). The time before the first episode (a pre-training,
+    say) always counts."""
     start, end = getattr(run.info, "start_time", None), getattr(run.info, "end_time", None)
     if not start or not end or run.info.budget_env_steps == 0:
         return "–"
     begin, finish = datetime.fromisoformat(start).timestamp(), datetime.fromisoformat(end).timestamp()
-    ends = sorted(e.wall_time for e in run.episodes if begin <= e.wall_time <= finish)
-    between = [b - a for a, b in itertools.pairwise([*ends, finish])]
-    pauses = sum(gap > PAUSE_S for gap in between)
-    shown = _duration(finish - begin - sum(gap for gap in between if gap > PAUSE_S))
+    episodes = sorted((e for e in run.episodes if begin <= e.wall_time <= finish), key=lambda e: e.wall_time)
+    spans = restarts(run)
+
+    def paused(a, b) -> bool:  # the gap between episode a and episode b (None: the run's end)
+        if spans is not None and b is not None:
+            return any(lo <= a.env_steps < hi for lo, hi in spans)  # a: the episode the checkpoint ended
+        return (finish if b is None else b.wall_time) - a.wall_time > PAUSE_S
+
+    gaps = [
+        (a, b, (finish if b is None else b.wall_time) - a.wall_time) for a, b in itertools.pairwise([*episodes, None])
+    ]
+    left_out = [gap for a, b, gap in gaps if paused(a, b)]
+    pauses = len(left_out)
+    shown = _duration(finish - begin - sum(left_out))
     return shown + (f" ({pauses} pause{'s' if pauses > 1 else ''} left out)" if pauses else "")
 
 

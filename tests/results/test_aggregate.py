@@ -290,6 +290,7 @@ def test_a_config_entry_added_later_at_its_old_behaviour_is_no_variant(tmp_path)
 SUPERSEDED = (
     "results/sold_state_reach_family/sold-state/SOLD-ReachSpecificRelative-v0/seed0",  # continued to 30,000 steps
     "results/sold_cpu_recipe/sold-state/SOLD-PushSpecific-v0/seed0",  # before R11
+    "results/sold_state_r18/sold-state/SOLD-PushSpecific-v0/seed0",  # continued to 23,500 steps
 )
 
 

@@ -145,3 +145,36 @@ def test_the_wall_time_of_a_resumed_run_leaves_out_the_pause_between_its_segment
     assert wall_time(fake([1.0 + i for i in range(60)], 62.0)) == "1 h 02 min"  # a final evaluation: counted
     two = [1.0, 2.0, 100.0, 101.0, 200.0, 201.0]
     assert wall_time(fake(two, 202.0)) == "5 min (2 pauses left out)"  # 202 − 98 − 99
+
+
+def test_with_the_agent_log_only_a_process_restart_is_a_pause_however_long_the_gap(tmp_path: Path) -> None:
+    """R18's cloning and R4's burst leave 15 min without an episode: training, not a pause, when the run's
+    metrics.jsonl shows no restart there; an 8-minute gap at a restart (its wall_time drops) is a pause."""
+    from types import SimpleNamespace
+
+    from results.cpu_table import restarts, wall_time
+
+    start = datetime(2026, 12, 21, 6, 0, tzinfo=timezone.utc)
+    # agent steps: episodes of 50 (100 simulator steps at action repeat 2); minutes: 10 episodes a minute
+    # apart, a 15-minute burst, 20 more, an 8-minute pause after the checkpoint at agent step 1,500, 10 more
+    minutes = [1.0 + i for i in range(10)] + [25.0 + i for i in range(20)] + [52.0 + i for i in range(10)]
+    episodes = [
+        SimpleNamespace(wall_time=(start + timedelta(minutes=m)).timestamp(), env_steps=100 * (i + 1))
+        for i, m in enumerate(minutes)
+    ]
+    log = [{"train/num_steps": 25.0 * k, "wall_time": 60.0 * k} for k in range(1, 61)]  # to step 1,500
+    log += [{"train/num_steps": 1500.0 + 25.0 * k, "wall_time": 5.0 * k} for k in range(1, 21)]  # resumed
+    (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(row) + "\n" for row in log))
+    info = SimpleNamespace(
+        start_time=start.isoformat(),
+        end_time=(start + timedelta(minutes=61.2)).isoformat(),
+        budget_env_steps=4000,
+        action_repeat=2,
+    )
+    run = SimpleNamespace(info=info, episodes=episodes, path=tmp_path)
+    assert restarts(run) == [(3000.0, 3050.0)]
+    # 61.2 − (52 − 44): the burst stays in, the gap around the restart is left out
+    assert wall_time(run) == "53 min (1 pause left out)"
+    # without the log, the long gap is taken for a pause and the short one is not
+    assert wall_time(SimpleNamespace(info=info, episodes=episodes)) == "46 min (1 pause left out)"  # 61.2 − 15
+    assert restarts(SimpleNamespace(info=info, episodes=episodes)) is None
