@@ -163,6 +163,7 @@ def test_with_the_agent_log_only_a_process_restart_is_a_pause_however_long_the_g
         for i, m in enumerate(minutes)
     ]
     log = [{"train/num_steps": 25.0 * k, "wall_time": 60.0 * k} for k in range(1, 61)]  # to step 1,500
+    log.append({"wall_time": 3610.0, "eval/success_rate": 0.0})  # a row without steps is not a restart point
     log += [{"train/num_steps": 1500.0 + 25.0 * k, "wall_time": 5.0 * k} for k in range(1, 21)]  # resumed
     (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(row) + "\n" for row in log))
     info = SimpleNamespace(
