@@ -170,15 +170,15 @@ def wall_time(run: Run) -> str:
     episodes = sorted((e for e in run.episodes if begin <= e.wall_time <= finish), key=lambda e: e.wall_time)
     spans = restarts(run)
 
-    def paused(a, b) -> bool:  # the gap between episode a and episode b (None: the run's end)
+    left_out = []
+    for a, b in itertools.pairwise([*episodes, None]):  # b None: the gap from the last episode to the end
+        gap = (finish if b is None else b.wall_time) - a.wall_time
         if spans is not None and b is not None:
-            return any(lo <= a.env_steps < hi for lo, hi in spans)  # a: the episode the checkpoint ended
-        return (finish if b is None else b.wall_time) - a.wall_time > PAUSE_S
-
-    gaps = [
-        (a, b, (finish if b is None else b.wall_time) - a.wall_time) for a, b in itertools.pairwise([*episodes, None])
-    ]
-    left_out = [gap for a, b, gap in gaps if paused(a, b)]
+            paused = any(lo <= a.env_steps < hi for lo, hi in spans)  # a: the episode the checkpoint ended
+        else:
+            paused = gap > PAUSE_S
+        if paused:
+            left_out.append(gap)
     pauses = len(left_out)
     shown = _duration(finish - begin - sum(left_out))
     return shown + (f" ({pauses} pause{'s' if pauses > 1 else ''} left out)" if pauses else "")
@@ -277,10 +277,10 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
             for score in cells.get((method, env_id), []):
                 run = score.run
                 folder = relative_path(run.path)
-                seeds = seed_episodes(run)
+                seeds, steps, wall = seed_episodes(run), agent_steps(run), wall_time(run)  # wall: reads its log
                 lines.append(
                     f"| `{run.info.method}` | {name} | {run.info.seed} | {score.cell} | {score.episodes} | "
-                    f"{agent_steps(run):,} | {seeds} | {wall_time(run)} | {run.info.device or 'unknown'} | `{folder}` |"
+                    f"{steps:,} | {seeds} | {wall} | {run.info.device or 'unknown'} | `{folder}` |"
                 )
                 rows.append(
                     {
@@ -291,9 +291,9 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
                         "success": score.success,
                         "episodes": score.episodes,
                         "from_evaluate": score.from_evaluate,
-                        "agent_steps": agent_steps(run),
+                        "agent_steps": steps,
                         "seed_episodes": seeds,
-                        "wall_time": wall_time(run),
+                        "wall_time": wall,
                         "preset": run.info.preset,
                         "hardware": run.info.device,
                         "folder": folder,
