@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,42 @@ def play(agent, env, episodes: int, seed: int) -> dict[str, float]:
     return row
 
 
+def clone(
+    agent: SOLDAgent,
+    replay: ReplayBuffer,
+    args: argparse.Namespace,
+    optimizer: torch.optim.Optimizer,
+    generator: torch.Generator,
+    scores: Callable[[], dict],
+    label: dict | None = None,
+) -> list[dict]:
+    """``args.updates`` of R18's update (R17's loss alone, the actor's clip) on windows of ``args.batch`` from
+    REPLAY; before the first and every ``args.every`` updates one printed row: ``label``'s entries, the
+    updates, the mean imitation error since the last row (over windows with oracle steps), the CPU seconds
+    and ``scores()``'s entries (the actor in eval mode)."""
+    rows, losses, start = [], [], time.process_time()
+    for update in range(args.updates + 1):
+        if update % args.every == 0:
+            agent.eval()
+            row = {
+                **(label or {}),
+                "updates": update,
+                "bc_loss": float(np.mean(losses)) if losses else None,
+                "cpu_s": time.process_time() - start,
+                **scores(),
+            }
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+            losses = []
+        if update == args.updates:
+            break
+        window = replay.sample(args.batch, agent.preset.learn.seq_len, generator)
+        loss = agent.pretrain_actor(window, optimizer)
+        if window.oracle[:, 1:].any():
+            losses.append(loss)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
@@ -76,32 +113,13 @@ def main() -> None:
         raise SystemExit("--updates, --every, --batch and --episodes must be >= 1, --lr > 0")
     agent, config, env = load_state_run(args.run)
     replay = run_replay(args.run)
-    learn = agent.preset.learn
     if args.fresh:
         torch.manual_seed(args.seed)
         agent.actor.load_state_dict(SOLDAgent(agent.preset, agent.dynamics.action.in_features).actor.state_dict())
     optimizer = torch.optim.Adam(agent.actor.parameters(), lr=args.lr)
     generator = torch.Generator().manual_seed(args.seed)
-    rows, losses, start = [], [], time.process_time()
     try:
-        for update in range(args.updates + 1):
-            if update % args.every == 0:
-                agent.eval()
-                row = {
-                    "updates": update,
-                    "bc_loss": float(np.mean(losses)) if losses else None,
-                    "cpu_s": time.process_time() - start,
-                    **play(agent, env, args.episodes, args.seed),
-                }
-                rows.append(row)
-                print(json.dumps(row), flush=True)
-                losses = []
-            if update == args.updates:
-                break
-            window = replay.sample(args.batch, learn.seq_len, generator)
-            loss = agent.pretrain_actor(window, optimizer)  # R18's update: R17's loss alone, the actor's clip
-            if window.oracle[:, 1:].any():
-                losses.append(loss)
+        rows = clone(agent, replay, args, optimizer, generator, lambda: play(agent, env, args.episodes, args.seed))
     finally:
         env.close()
     summary = {

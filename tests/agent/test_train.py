@@ -854,6 +854,50 @@ def test_bc_offline_trains_the_actor_on_the_oracle_steps_alone_and_refuses_runs_
         bc_offline.main()
 
 
+def test_bc_scaling_clones_fresh_actors_on_the_oracles_episodes_by_count(tmp_path, monkeypatch):
+    """results/bc_scaling.py: the oracle's episodes are recorded with slots and oracle flags on every step
+    but the reset step; each size gets a fresh actor, scored before the first update and every ``every``,
+    whose imitation error falls; the same seeds give the same rows; overlapping seed ranges are refused."""
+    import sys
+
+    import results.bc_scaling as bc_scaling
+    from results.state_run import load_state_run
+
+    out = tmp_path / "state"
+    train(run(out, None, autoencoder="state", steps=25))
+    agent, _, env = load_state_run(out)
+    try:
+        played = bc_scaling.oracle_episodes(agent, env, 2, 8_900_000)
+    finally:
+        env.close()
+    replay = bc_scaling.filled_replay(played)
+    steps = sum(len(episode) for episode in played)
+    assert replay.size == steps and replay.num_episodes == 2
+    assert int(replay.arrays["oracle"].sum()) == steps - 2  # all but the two reset steps
+    assert replay.arrays["slots"].shape[1:] == played[0][0]["slots"].shape
+    profile = bc_scaling.action_profile(played)
+    assert (
+        profile["steps"] == steps - 2
+        and sum(profile["moving_steps_by_index"]) == 2 * profile["moving_steps_per_episode"]
+    )
+    assert 0 < profile["share_moving"] <= 1 - profile["share_still"]  # the oracle moves, then holds
+    summaries = []
+    for name in ("a", "b"):
+        target = tmp_path / f"{name}.json"
+        argv = ["--sizes", "1", "2", "--updates", "30", "--every", "15", "--episodes", "1", "--lr", "1e-2"]
+        monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), *argv, "--out", str(target)])
+        bc_scaling.main()
+        summaries.append(json.loads(target.read_text()))
+    rows = summaries[0]["rows"]
+    assert [(r["oracle_episodes"], r["updates"]) for r in rows] == [(1, 0), (1, 15), (1, 30), (2, 0), (2, 15), (2, 30)]
+    assert rows[0]["bc_loss"] is None and rows[2]["bc_loss"] < rows[1]["bc_loss"]
+    assert rows[0]["return"] == rows[3]["return"]  # both sizes start from the same fresh actor
+    assert summaries[1]["rows"] == [{**r, "cpu_s": s["cpu_s"]} for r, s in zip(rows, summaries[1]["rows"], strict=True)]
+    monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), "--seed", "8900001", "--out", str(tmp_path / "c.json")])
+    with pytest.raises(SystemExit, match="overlap"):
+        bc_scaling.main()
+
+
 def test_load_state_run_attaches_the_env_and_refuses_runs_on_other_slots(tmp_path, monkeypatch):
     """results/state_run.py, which actor_variance and handoff_eval load their runs with."""
     import results.state_run as state_run
