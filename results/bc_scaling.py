@@ -32,6 +32,7 @@ from results.state_run import load_state_run
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
 from sold_agent.data.replay import ReplayBuffer
+from sold_agent.train.evaluate import EvaluateRun
 
 
 def oracle_episodes(agent, env, count: int, seed: int) -> list[list[dict]]:
@@ -57,6 +58,11 @@ def oracle_episodes(agent, env, count: int, seed: int) -> list[list[dict]]:
             steps[-1].update(oracle=True, slots=state.history[-1][0].float().cpu().numpy())
         played.append(steps)
     return played
+
+
+def overlap(a: range, b: range) -> bool:
+    """Whether two seed ranges share a seed."""
+    return a.start < b.stop and b.start < a.stop
 
 
 def action_profile(episodes: list[list[dict]], moving: float = 0.2, still: float = 0.05) -> dict:
@@ -110,8 +116,15 @@ def main() -> None:
     args = parser.parse_args()
     if min(args.updates, args.every, args.batch, args.episodes, *args.sizes) < 1 or not args.lr > 0:
         raise SystemExit("--sizes, --updates, --every, --batch and --episodes must be >= 1, --lr > 0")
-    if args.data_seed <= args.seed + args.episodes and args.seed <= args.data_seed + max(args.sizes):
+    scoring = range(args.seed, args.seed + args.episodes)
+    data = range(args.data_seed, args.data_seed + max(args.sizes))
+    if overlap(scoring, data):
         raise SystemExit("the data seeds and the scoring seeds overlap: choose --data-seed apart from --seed")
+    protocol = range(EvaluateRun.seed, EvaluateRun.seed + 100)  # `sold-agent evaluate --episodes 100`'s seeds
+    if overlap(scoring, protocol) or overlap(data, protocol):
+        raise SystemExit(
+            f"--seed and --data-seed must stay off the evaluation seeds {protocol.start}-{protocol.stop - 1}"
+        )
     agent, config, env = load_state_run(args.run)
 
     def scores() -> dict:

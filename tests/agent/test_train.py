@@ -876,11 +876,8 @@ def test_bc_scaling_clones_fresh_actors_on_the_oracles_episodes_by_count(tmp_pat
     assert int(replay.arrays["oracle"].sum()) == steps - 2  # all but the two reset steps
     assert replay.arrays["slots"].shape[1:] == played[0][0]["slots"].shape
     profile = bc_scaling.action_profile(played)
-    assert (
-        profile["steps"] == steps - 2
-        and sum(profile["moving_steps_by_index"]) == 2 * profile["moving_steps_per_episode"]
-    )
-    assert 0 < profile["share_moving"] <= 1 - profile["share_still"]  # the oracle moves, then holds
+    assert profile["steps"] == steps - 2 and profile["moving_steps_by_index"][0] == 2  # both start by moving
+    assert profile["share_still"] > 0  # and then hold on the target
     summaries = []
     for name in ("a", "b"):
         target = tmp_path / f"{name}.json"
@@ -895,6 +892,10 @@ def test_bc_scaling_clones_fresh_actors_on_the_oracles_episodes_by_count(tmp_pat
     assert summaries[1]["rows"] == [{**r, "cpu_s": s["cpu_s"]} for r, s in zip(rows, summaries[1]["rows"], strict=True)]
     monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), "--seed", "8900001", "--out", str(tmp_path / "c.json")])
     with pytest.raises(SystemExit, match="overlap"):
+        bc_scaling.main()
+    assert not bc_scaling.overlap(range(0, 30), range(30, 40)) and bc_scaling.overlap(range(0, 31), range(30, 40))
+    monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), "--seed", "200", "--out", str(tmp_path / "d.json")])
+    with pytest.raises(SystemExit, match="evaluation seeds 123-222"):
         bc_scaling.main()
 
 
