@@ -73,7 +73,7 @@ def clone(
     """``args.updates`` of R18's update (R17's loss alone, the actor's clip) on windows of ``args.batch`` from
     REPLAY; before the first and every ``args.every`` updates one printed row: ``label``'s entries, the
     updates, the mean imitation error since the last row (over the batches that hold oracle steps), the CPU
-    seconds since the previous row (its scoring included) and ``scores()``'s entries (the actor in eval mode)."""
+    seconds since the first row began (the scoring included) and ``scores()``'s entries (the actor in eval mode)."""
     rows, losses, start = [], [], time.process_time()
     for update in range(args.updates + 1):
         if update % args.every == 0:
