@@ -9,7 +9,8 @@ it gives the task, the preset and the state-slot encoding, nothing else (its act
 The env's scripted oracle plays max(--sizes) episodes on seeds --data-seed on (default 8,900,000), recorded
 with state slots and R17's oracle flags. For each size K a fresh actor (initialised from --seed) is trained
 on the first K of them with R18's update (`SOLDAgent.pretrain_actor`: R17's loss alone, Adam at --lr,
-batches of --batch windows drawn with a generator seeded from --seed). Before the first update and every
+batches of --batch windows drawn with a generator seeded from --seed; with --moving-weight W, R19's loss: the
+oracle's steps that move the gripper count W times). Before the first update and every
 --every updates it plays --episodes eval-mode episodes from its own start on seeds --seed on (default
 8,800,000, as `bc_offline`: disjoint from the data, from training and from the evaluation seeds 123-222).
 
@@ -19,6 +20,7 @@ Prints one JSON row per score and writes them all to OUT.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -109,6 +111,7 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=1000)
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--batch", type=int, default=32)
+    parser.add_argument("--moving-weight", type=float, default=1.0, help="R19: weight of the oracle's moving steps")
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--seed", type=int, default=8_800_000)
     parser.add_argument("--data-seed", type=int, default=8_900_000)
@@ -116,6 +119,8 @@ def main() -> None:
     args = parser.parse_args()
     if min(args.updates, args.every, args.batch, args.episodes, *args.sizes) < 1 or not args.lr > 0:
         raise SystemExit("--sizes, --updates, --every, --batch and --episodes must be >= 1, --lr > 0")
+    if not args.moving_weight > 0:
+        raise SystemExit("--moving-weight must be > 0")
     scoring = range(args.seed, args.seed + args.episodes)
     data = range(args.data_seed, args.data_seed + max(args.sizes))
     if overlap(scoring, data):
@@ -126,6 +131,8 @@ def main() -> None:
             f"--seed and --data-seed must stay off the evaluation seeds {protocol.start}-{protocol.stop - 1}"
         )
     agent, config, env = load_state_run(args.run)
+    learn = dataclasses.replace(agent.preset.learn, oracle_bc_moving_weight=args.moving_weight)  # R19
+    agent.preset = dataclasses.replace(agent.preset, learn=learn)
 
     def scores() -> dict:
         return score(agent, env, "actor", 0, args.episodes, args.seed)
@@ -151,6 +158,7 @@ def main() -> None:
         "env": config["env"],
         "lr": args.lr,
         "batch": args.batch,
+        "moving_weight": args.moving_weight,
         "seed": args.seed,
         "data_seed": args.data_seed,
         "oracle_actions": profile,

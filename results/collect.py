@@ -108,6 +108,7 @@ ADDED_LATER = {
     "loop.actor_pretrain_updates": "0",
     "loop.actor_pretrain_lr": "0.001",
     "loop.actor_pretrain_batch": "32",
+    "learn.oracle_bc_moving_weight": "1.0",
 }
 
 

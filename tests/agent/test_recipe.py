@@ -229,6 +229,28 @@ def test_r17_bc_loss_by_hand_and_zero_without_oracle_steps():
     assert none.item() == 0.0
 
 
+def test_r19_moving_steps_weigh_more_by_hand_and_weight_one_is_r17():
+    from sold_agent.behavior.imitation import oracle_bc_loss
+    from sold_agent.config import LearnConfig
+
+    # (B=1, K=3, A=4): a moving oracle step (‖xyz‖ = 0.5 ≥ 0.2), a holding one (0.1), an actor step (moving)
+    actions = torch.tensor([[[0.3, 0.4, 0.0, 0.0], [0.1, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0]]])
+    means = torch.zeros(1, 3, 4)
+    oracle = torch.tensor([[True, True, False]])
+    # squared errors 0.25, 1.01 (the gripper entry counts in the error, not in "moving"), 1 (not the oracle's)
+    plain, _ = oracle_bc_loss(means, actions, oracle)
+    assert plain.item() == pytest.approx((0.25 + 1.01) / 2)
+    weighted, metrics = oracle_bc_loss(means, actions, oracle, moving_weight=10.0)
+    assert weighted.item() == pytest.approx((10 * 0.25 + 1.01) / 11)  # by hand: w = 10, 1, 0
+    assert metrics["actor/bc_share"] == pytest.approx(2 / 3)  # the share of oracle steps, unweighted
+    assert torch.equal(oracle_bc_loss(means, actions, oracle, moving_weight=1.0)[0], plain)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="moving_weight must be > 0"):
+            oracle_bc_loss(means, actions, oracle, moving_weight=bad)
+        with pytest.raises(ValueError, match="oracle_bc_moving_weight must be > 0"):
+            LearnConfig(oracle_bc_moving_weight=bad)
+
+
 def test_replay_policy_sees_what_acting_shows_at_every_frame():
     """behavior.actor.replay_policy from frame 0: with an R6 window, each frame's distribution is the actor's
     on the last ``window`` frames up to it; without, on all of them."""
@@ -297,8 +319,8 @@ def test_r17_is_wired_to_the_action_after_each_frame_and_its_own_flag(monkeypatc
     oracle = torch.tensor([[False, True, False, True, True], [True, False, True, False, False]])
     seen = {}
 
-    def capture(means, taken, flags):
-        seen["means"], seen["taken"], seen["flags"] = means, taken, flags
+    def capture(means, taken, flags, moving_weight):
+        seen["means"], seen["taken"], seen["flags"], seen["weight"] = means, taken, flags, moving_weight
         return means.sum() * 0.0, {}
 
     monkeypatch.setattr(agent_module, "oracle_bc_loss", capture)
@@ -307,7 +329,7 @@ def test_r17_is_wired_to_the_action_after_each_frame_and_its_own_flag(monkeypatc
     agent._train_behavior(slots, actions, {}, torch.zeros(2, 5), oracle)
     torch.testing.assert_close(seen["means"].detach(), expected)
     torch.testing.assert_close(seen["taken"], actions[:, 1:])
-    assert torch.equal(seen["flags"], oracle[:, 1:])
+    assert torch.equal(seen["flags"], oracle[:, 1:]) and seen["weight"] == 1.0  # R19's weight: the preset's
 
 
 def test_a_train_step_with_r17_reads_the_window_flags():

@@ -825,6 +825,26 @@ def test_r18_clones_the_oracle_seed_steps_once_at_the_first_update_and_a_split_r
     _a_checkpoint_without_resumes(tmp_path, "loop.actor_pretrain_updates", {"actor_pretrain": 10}, flags)
 
 
+def test_r19_flag_is_checked_recorded_and_a_checkpoint_from_before_resumes(tmp_path):
+    """R19 (--oracle-bc-moving-weight W): refused without R17 or when not > 0; recorded in config.json; a
+    checkpoint from before R19 resumes as W = 1 and refuses another W."""
+    from sold_agent.train.loop import _legacy_config
+
+    thirds = {"seed_policy": "thirds", "seed_steps": 75}
+    with pytest.raises(ValueError, match=r"--oracle-bc-moving-weight \(R19\) weighs R17's loss"):
+        train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_moving_weight=10.0, **thirds))
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="--oracle-bc-moving-weight must be > 0"):
+            train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=1.0, oracle_bc_moving_weight=bad))
+    assert not (tmp_path / "bad").exists()
+    assert _legacy_config({"learn": {"entropy": 3e-4}})["learn"]["oracle_bc_moving_weight"] == 1.0
+    flags = {"oracle_bc_weight": 1.0, **thirds}
+    out = tmp_path / "r19"
+    train(run(out, None, autoencoder="state", steps=100, actor_pretrain=20, oracle_bc_moving_weight=10.0, **flags))
+    assert json.loads((out / "config.json").read_text())["learn"]["oracle_bc_moving_weight"] == 10.0
+    _a_checkpoint_without_resumes(tmp_path, "learn.oracle_bc_moving_weight", {"oracle_bc_moving_weight": 10.0}, flags)
+
+
 def test_bc_offline_trains_the_actor_on_the_oracle_steps_alone_and_refuses_runs_without_flags(tmp_path, monkeypatch):
     """results/bc_offline.py on a small R17 run: scores before the first update and every ``every``, its
     imitation error falls, ``--fresh`` starts from another actor, and a run without R17's flags is refused."""

@@ -317,7 +317,7 @@ class SOLDAgent(nn.Module):
         """R17's loss on a replay window: slots (B, T, N, D), actions (B, T, A), oracle flags (B, T); the
         actor's mean at frames 0 .. T − 2 against the recorded action leading to frame t + 1."""
         means = replay_policy(self.actor, slots, 0, self.preset.learn.actor_window).mean  # (B, T − 1, A)
-        return oracle_bc_loss(means, actions[:, 1:], oracle[:, 1:])
+        return oracle_bc_loss(means, actions[:, 1:], oracle[:, 1:], self.preset.learn.oracle_bc_moving_weight)
 
     def pretrain_actor(self, window: Window, optimizer: torch.optim.Optimizer) -> float:
         """R18: one behaviour-cloning update of the actor alone on a replay window with oracle flags (B, T):

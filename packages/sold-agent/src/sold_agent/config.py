@@ -272,6 +272,9 @@ class LearnConfig:
     # of the actor's mean against the oracle's recorded action at the steps the oracle played (R12/R13/R16;
     # behavior/imitation.py). 0: off (paper)
     oracle_bc_weight: float = 0.0
+    # R19 (ours, off in every preset): in R17's loss (and R18's cloning), an oracle step whose action moves the
+    # gripper counts this many times (behavior/imitation.py). 1: every oracle step alike (R17 as it was)
+    oracle_bc_moving_weight: float = 1.0
 
     @property
     def seq_len(self) -> int:
@@ -288,6 +291,8 @@ class LearnConfig:
             raise ValueError(f"replay_actor_weight must be >= 0, got {self.replay_actor_weight}")
         if not self.oracle_bc_weight >= 0:  # also refuses nan
             raise ValueError(f"oracle_bc_weight must be >= 0, got {self.oracle_bc_weight}")
+        if not self.oracle_bc_moving_weight > 0:  # also refuses nan
+            raise ValueError(f"oracle_bc_moving_weight must be > 0, got {self.oracle_bc_moving_weight}")
         if not self.entropy >= 0:  # also refuses nan
             raise ValueError(f"the entropy weight must be >= 0, got {self.entropy}")
         if self.autoencoder == "cnn" and self.cached_slots:

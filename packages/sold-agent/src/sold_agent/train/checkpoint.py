@@ -174,6 +174,7 @@ LEGACY_DEFAULTS = {
     "loop.actor_pretrain_updates": 0,  # train runs: no behaviour-cloning pre-training of the actor before R18
     "loop.actor_pretrain_lr": 1e-3,
     "loop.actor_pretrain_batch": 32,
+    "learn.oracle_bc_moving_weight": 1.0,  # train runs: every oracle step weighed alike before R19
 }
 
 

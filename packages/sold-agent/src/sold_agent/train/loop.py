@@ -195,8 +195,8 @@ def _weight(flag: str, value: float) -> float:
 
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
     """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13), --handoff-every (R16),
-    --actor-gradient (R14), --replay-actor-weight (R15), --oracle-bc-weight (R17), --entropy-weight and
-    --num-slots (S6) applied where given, checked."""
+    --actor-gradient (R14), --replay-actor-weight (R15), --oracle-bc-weight (R17), --oracle-bc-moving-weight
+    (R19), --entropy-weight and --num-slots (S6) applied where given, checked."""
     import dataclasses
 
     from sold_agent.config import ACTOR_GRADIENTS
@@ -233,6 +233,12 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
         )
     if run.oracle_bc_weight is not None:
         learn = dataclasses.replace(learn, oracle_bc_weight=_weight("--oracle-bc-weight", run.oracle_bc_weight))
+    if run.oracle_bc_moving_weight is not None:
+        if not run.oracle_bc_moving_weight > 0:  # also refuses nan
+            raise ValueError(f"--oracle-bc-moving-weight must be > 0, got {run.oracle_bc_moving_weight}")
+        if not learn.oracle_bc_weight > 0:
+            raise ValueError("--oracle-bc-moving-weight (R19) weighs R17's loss: it needs --oracle-bc-weight")
+        learn = dataclasses.replace(learn, oracle_bc_moving_weight=run.oracle_bc_moving_weight)
     if run.actor_pretrain is not None:
         try:
             loop = dataclasses.replace(loop, actor_pretrain_updates=run.actor_pretrain)

@@ -73,6 +73,9 @@ class TrainRun:
     """R17: weight of the actor's extra loss pulling its mean to the oracle's recorded actions, at the replayed
     steps the oracle played (R12, R13, R16); needs one of them (default: the preset's, 0 = off, paper; a
     deviation: the actor then learns from the oracle's actions too)"""
+    oracle_bc_moving_weight: float | None = None
+    """R19: in R17's loss and R18's cloning, an oracle step whose action moves the gripper counts this many
+    times (default: the preset's, 1 = all alike); needs --oracle-bc-weight (a deviation)"""
     actor_pretrain: int | None = None
     """R18: behaviour-cloning updates of the actor alone on the oracle's seed steps at the first training
     point, before the world-model burst (default: the preset's, 0 = none, paper); needs --oracle-bc-weight
