@@ -33,6 +33,7 @@ from results.handoff_eval import score
 from results.state_run import load_state_run
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
+from sold_agent.behavior.imitation import MOVING
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.train.evaluate import EvaluateRun
 
@@ -67,7 +68,7 @@ def overlap(a: range, b: range) -> bool:
     return a.start < b.stop and b.start < a.stop
 
 
-def action_profile(episodes: list[list[dict]], moving: float = 0.2, still: float = 0.05) -> dict:
+def action_profile(episodes: list[list[dict]], moving: float = MOVING, still: float = 0.05) -> dict:
     """Where the oracle's episodes act: the share of steps whose action moves the gripper (norm of the first
     three action entries >= MOVING) or holds it (< STILL), moving steps per episode, and how many moving
     steps fall at each step index (the reset step not counted)."""

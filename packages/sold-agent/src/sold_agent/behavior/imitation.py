@@ -28,11 +28,11 @@ def oracle_bc_loss(
     means: torch.Tensor, actions: torch.Tensor, oracle: torch.Tensor, moving_weight: float = 1.0
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """means, actions (B, K, A): the actor's mean at frames t and the recorded action taken there; oracle
-    (B, K) bool, whether the oracle took it. -> (Σ m·‖μ − a‖² / max(1, Σ m), metrics): the mean over the
-    oracle's steps, whatever their share of the batch (so its weight does not fall as they get rarer), and
-    0 where no step is the oracle's, so a batch of the actor's own steps adds nothing. The error is logged
-    only for batches that hold an oracle step, so that those zeros do not pull its curve down. R19: with
-    MOVING_WEIGHT W ≠ 1 an oracle step whose action moves the gripper counts W times."""
+    (B, K) bool, whether the oracle took it. -> (Σ w·‖μ − a‖² / max(1, Σ w), metrics), w = m but for R19's
+    weight: the mean over the oracle's steps, whatever their share of the batch (so its weight does not fall
+    as they get rarer), and 0 where no step is the oracle's, so a batch of the actor's own steps adds
+    nothing. The error is logged only for batches that hold an oracle step, so that those zeros do not pull
+    its curve down. R19: with MOVING_WEIGHT W ≠ 1 an oracle step whose action moves the gripper counts W times."""
     if not moving_weight > 0:  # also refuses nan
         raise ValueError(f"moving_weight must be > 0, got {moving_weight}")
     mask = oracle.float()
