@@ -312,7 +312,7 @@ def test_r17_is_wired_to_the_action_after_each_frame_and_its_own_flag(monkeypatc
 
     torch.manual_seed(0)
     chosen = preset("debug", "state")  # T = 5
-    learn = dataclasses.replace(chosen.learn, oracle_bc_weight=1.0, actor_window=2)
+    learn = dataclasses.replace(chosen.learn, oracle_bc_weight=1.0, actor_window=2, oracle_bc_moving_weight=7.0)
     agent = SOLDAgent(dataclasses.replace(chosen, learn=learn), action_dim=4)
     slots = torch.randn(2, 5, 3, FEATURES)
     actions = torch.linspace(-0.9, 0.9, 5)[None, :, None].expand(2, 5, 4).clone()  # actions[:, j] = j's
@@ -329,7 +329,7 @@ def test_r17_is_wired_to_the_action_after_each_frame_and_its_own_flag(monkeypatc
     agent._train_behavior(slots, actions, {}, torch.zeros(2, 5), oracle)
     torch.testing.assert_close(seen["means"].detach(), expected)
     torch.testing.assert_close(seen["taken"], actions[:, 1:])
-    assert torch.equal(seen["flags"], oracle[:, 1:]) and seen["weight"] == 1.0  # R19's weight: the preset's
+    assert torch.equal(seen["flags"], oracle[:, 1:]) and seen["weight"] == 7.0  # R19's weight: the preset's
 
 
 def test_a_train_step_with_r17_reads_the_window_flags():

@@ -834,7 +834,7 @@ def test_r19_flag_is_checked_recorded_and_a_checkpoint_from_before_resumes(tmp_p
     with pytest.raises(ValueError, match=r"--oracle-bc-moving-weight \(R19\) weighs R17's loss"):
         train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_moving_weight=10.0, **thirds))
     for bad in (0.0, -1.0, float("nan")):
-        with pytest.raises(ValueError, match="--oracle-bc-moving-weight must be > 0"):
+        with pytest.raises(ValueError, match=r"--oracle-bc-moving-weight .*: oracle_bc_moving_weight must be > 0"):
             train(run(tmp_path / "bad", None, autoencoder="state", oracle_bc_weight=1.0, oracle_bc_moving_weight=bad))
     assert not (tmp_path / "bad").exists()
     assert _legacy_config({"learn": {"entropy": 3e-4}})["learn"]["oracle_bc_moving_weight"] == 1.0
@@ -910,6 +910,12 @@ def test_bc_scaling_clones_fresh_actors_on_the_oracles_episodes_by_count(tmp_pat
     assert rows[0]["bc_loss"] is None and rows[2]["bc_loss"] < rows[1]["bc_loss"]
     assert rows[0]["return"] == rows[3]["return"]  # both sizes start from the same fresh actor
     assert summaries[1]["rows"] == [{**r, "cpu_s": s["cpu_s"]} for r, s in zip(rows, summaries[1]["rows"], strict=True)]
+    weighted = tmp_path / "w.json"  # R19's --moving-weight reaches the loss: the same seeds, other updates
+    monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), *argv, "--moving-weight", "10", "--out", str(weighted)])
+    bc_scaling.main()
+    moved = json.loads(weighted.read_text())
+    assert summaries[0]["moving_weight"] == 1.0 and moved["moving_weight"] == 10.0
+    assert moved["rows"][0]["return"] == rows[0]["return"] and moved["rows"][1]["bc_loss"] != rows[1]["bc_loss"]
     monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), "--seed", "8900001", "--out", str(tmp_path / "c.json")])
     with pytest.raises(SystemExit, match="overlap"):
         bc_scaling.main()

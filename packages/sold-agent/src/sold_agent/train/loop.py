@@ -234,11 +234,12 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
     if run.oracle_bc_weight is not None:
         learn = dataclasses.replace(learn, oracle_bc_weight=_weight("--oracle-bc-weight", run.oracle_bc_weight))
     if run.oracle_bc_moving_weight is not None:
-        if not run.oracle_bc_moving_weight > 0:  # also refuses nan
-            raise ValueError(f"--oracle-bc-moving-weight must be > 0, got {run.oracle_bc_moving_weight}")
+        try:  # LearnConfig checks it: > 0
+            learn = dataclasses.replace(learn, oracle_bc_moving_weight=run.oracle_bc_moving_weight)
+        except ValueError as error:
+            raise ValueError(f"--oracle-bc-moving-weight {run.oracle_bc_moving_weight}: {error}") from error
         if not learn.oracle_bc_weight > 0:
             raise ValueError("--oracle-bc-moving-weight (R19) weighs R17's loss: it needs --oracle-bc-weight")
-        learn = dataclasses.replace(learn, oracle_bc_moving_weight=run.oracle_bc_moving_weight)
     if run.actor_pretrain is not None:
         try:
             loop = dataclasses.replace(loop, actor_pretrain_updates=run.actor_pretrain)
