@@ -109,6 +109,7 @@ ADDED_LATER = {
     "loop.actor_pretrain_lr": "0.001",
     "loop.actor_pretrain_batch": "32",
     "learn.oracle_bc_moving_weight": "1.0",
+    "loop.seed_decoys": "0",
 }
 
 

@@ -195,9 +195,9 @@ def ordinal(n: int) -> str:
 
 
 def seed_episodes(run: Run) -> str:
-    """What played a sold-agent run's seed steps: 'random', or 'R12 thirds, N steps', followed by '; R13 every
-    Nth episode after' where the oracle played on (R13); '–' for the bounds and for runs of other programs
-    (their configs have no sold-agent ``loop`` section)."""
+    """What played a sold-agent run's seed steps: 'random', or 'R12 thirds, N steps' (with R20's decoys where
+    they played), followed by '; R13 every Nth episode after' where the oracle played on (R13); '–' for the
+    bounds and for runs of other programs (their configs have no sold-agent ``loop`` section)."""
     loop = (run.info.config or {}).get("loop")
     if run.info.budget_env_steps == 0 or not isinstance(loop, dict):
         return "–"
@@ -207,7 +207,14 @@ def seed_episodes(run: Run) -> str:
     if not scripted_seeds(run):
         return "random" + after
     steps = loop.get("seed_steps")
-    return f"R12 {loop['seed_policy']}" + (f", {steps:,} steps" if steps is not None else "") + after
+    decoys = int(loop.get("seed_decoys", 0) or 0)  # R20: every Nth random seed episode goes to a decoy
+    seeds = f"R12 {loop['seed_policy']}" + (f", {steps:,} steps" if steps is not None else "")
+    seeds += (
+        (f", R20 decoys in every {ordinal(decoys)} random one" if decoys > 1 else ", R20 decoys in the random ones")
+        if decoys
+        else ""
+    )
+    return seeds + after
 
 
 def base_method(run: Run) -> str:

@@ -33,6 +33,7 @@ def kinds_of(config: dict[str, Any], episode_length: int, count: int) -> list[st
         loop.get("seed_policy", "random"),
         int(loop.get("scripted_every", 0) or 0),
         int(loop.get("handoff_every", 0) or 0),  # R16: 'handoff' episodes, the oracle first, then the actor
+        int(loop.get("seed_decoys", 0) or 0),  # R20: 'seed decoy' episodes
     )
     kinds = []
     for k in range(count):

@@ -1015,3 +1015,125 @@ def test_r12_flags_are_checked_and_a_checkpoint_from_before_resumes(tmp_path):
     assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["seed_policy"] == "random"
     assert _legacy_config({"loop": {"seed_policy": "thirds"}})["loop"]["seed_policy"] == "thirds"
     _a_checkpoint_without_resumes(tmp_path, "loop.seed_policy", {"seed_policy": "thirds"})
+
+
+def test_r20_seed_kinds_by_hand_and_the_decoy_oracle_picks_another_object():
+    """R20's kinds: the j-th random seed episode of R12 (index 3j) is a decoy where j % N == N - 1; N = 0 is R12;
+    never without R12. DecoyOracle: never the target, and no decoy where the target is alone."""
+    import numpy as np
+
+    from sold_agent import envs
+    from sold_agent.data.collect import episode_player, seed_episode_kind
+
+    assert [seed_episode_kind("thirds", k, 2) for k in range(12)] == ["random", "scripted", "mixed", "decoy",
+        "scripted", "mixed", "random", "scripted", "mixed", "decoy", "scripted", "mixed"]  # fmt: skip
+    assert [seed_episode_kind("thirds", k, 1) for k in (0, 3, 6)] == ["decoy"] * 3
+    assert [seed_episode_kind("thirds", k) for k in range(6)] == [seed_episode_kind("thirds", k, 0) for k in range(6)]
+    assert {seed_episode_kind("random", k, 1) for k in range(6)} == {"random"}
+    with pytest.raises(ValueError, match="decoys must be >= 0"):
+        seed_episode_kind("thirds", 0, -1)
+    assert episode_player(3, 75, 150, "thirds", 0, 0, 1) == ("seed", "decoy")
+    assert episode_player(6, 150, 150, "thirds", 0, 0, 1) == ("actor", None)  # after the seeds: no decoys
+    env = envs.make_env("SOLD/ReachDistinct-v0")
+    try:
+        decoy, rng = envs.DecoyOracle(env), np.random.default_rng(0)
+        picked = set()
+        for seed in range(8):
+            _, info = env.reset(seed=seed)
+            assert decoy.reset(info, rng)
+            picked.add(decoy.index)
+            assert decoy.index != info["target_index"] and decoy.index < info["num_objects"]
+            toward = np.asarray(info["object_pos"][decoy.index]) - info["grip_pos"]
+            action = decoy(info)
+            assert action.shape == (4,) and np.dot(action[:3], toward) > 0  # it heads for the decoy
+        assert len(picked) > 1
+        alone = {**info, "num_objects": 1, "target_index": 0}
+        assert not decoy.reset(alone, rng)
+        with pytest.raises(RuntimeError, match="found no decoy"):
+            decoy(alone)
+    finally:
+        env.close()
+
+
+def test_r20_decoy_episodes_end_at_another_sphere_are_never_cloned_and_a_checkpoint_from_before_resumes(tmp_path):
+    """R20 (--seed-decoys N): refused without R12 or below 0; recorded; on Reach-Distinct the decoy seed
+    episodes (0 and 3 with N = 1) end with the gripper on a sphere that is not the target, none of their steps
+    is flagged for R17, the scripted ones are; a checkpoint from before R20 resumes as N = 0."""
+    import numpy as np
+
+    from sold_agent import envs
+    from sold_agent.train.loop import _legacy_config
+
+    with pytest.raises(ValueError, match=r"--seed-decoys 1: .*needs seed_policy 'thirds'"):
+        train(run(tmp_path / "bad", None, autoencoder="state", seed_decoys=1))
+    with pytest.raises(ValueError, match=r"--seed-decoys -1: seed_decoys must be >= 0"):
+        train(run(tmp_path / "bad", None, autoencoder="state", seed_policy="thirds", seed_decoys=-1))
+    assert not (tmp_path / "bad").exists()
+    assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["seed_decoys"] == 0
+    distinct = "SOLD/ReachDistinct-v0"
+    flags = {"seed_policy": "thirds", "seed_steps": 150, "oracle_bc_weight": 1.0}
+    out = tmp_path / "r20"
+    train(run(out, None, env=distinct, autoencoder="state", steps=150, seed_decoys=1, **flags))
+    assert json.loads((out / "config.json").read_text())["loop"]["seed_decoys"] == 1
+    arrays = torch.load(out / "checkpoints" / "latest.pt", weights_only=True)["replay"]["arrays"]
+    actions, flagged = np.asarray(arrays["action"]), np.asarray(arrays["oracle"])
+    assert flagged.reshape(6, 26).sum(1).tolist() == [0, 25, 0, 0, 25, 0]  # decoy, scripted, mixed, twice
+    env = envs.make_env(distinct)
+    try:
+        for e in range(6):
+            _, info = env.reset(seed=0 if e == 0 else None)
+            for j in range(25):
+                _, _, _, _, info = env.step(actions[26 * e + 1 + j])
+            if e in (0, 3):
+                gaps = np.linalg.norm(np.asarray(info["object_pos"]) - info["grip_pos"], axis=-1)
+                target = int(info["target_index"])
+                assert gaps[target] > 0.05 and np.delete(gaps[: int(info["num_objects"])], target).min() < 0.01
+    finally:
+        env.close()
+    from results.episode_kinds import summary
+
+    kinds = {row["kind"]: row["n"] for row in summary(out, per=6)}
+    assert kinds == {"seed decoy": 2, "seed scripted": 2, "seed mixed": 2}
+    _a_checkpoint_without_resumes(tmp_path, "loop.seed_decoys", {"seed_decoys": 1}, {"seed_policy": "thirds"})
+
+
+def test_decoy_reward_and_reward_offline_play_the_target_and_each_decoy_and_refuse_eval_seeds(tmp_path, monkeypatch):
+    """results/decoy_reward.py on a tiny Reach-Distinct state run: per scene one episode to the target and
+    one to each other sphere; the true reward near the target is the on-target peak and near a decoy is not;
+    seeds that overlap 123-222 are refused."""
+    import sys
+
+    import results.decoy_reward as decoy_reward
+
+    out = tmp_path / "state"
+    flags = {"seed_policy": "thirds", "seed_steps": 75, "oracle_bc_weight": 1.0}  # R17's flags: reward_offline
+    train(run(out, None, env="SOLD/ReachDistinct-v0", autoencoder="state", steps=100, **flags))
+    target = tmp_path / "decoy.json"
+    monkeypatch.setattr(sys, "argv", ["decoy_reward", str(out), "--episodes", "2", "--out", str(target)])
+    decoy_reward.main()
+    result = json.loads(target.read_text())
+    assert result["target"]["episodes"] == 2 and result["decoy"]["episodes"] >= 4  # 3-5 spheres per scene
+    near_target, near_decoy = result["target"]["by_distance_cm"][0], result["decoy"]["by_distance_cm"][0]
+    assert near_target["from_cm"] == near_decoy["from_cm"] == 0.0
+    assert near_target["true"] > 1.5 and near_decoy["true"] < 0.5  # exp(-20 d) per simulator step, 2 per step
+    assert result["predicted_within_3cm"]["target"] == pytest.approx(near_target["predicted"], rel=1e-6)
+    monkeypatch.setattr(sys, "argv", ["decoy_reward", str(out), "--seed", "200", "--episodes", "2"])
+    with pytest.raises(SystemExit, match="evaluation seeds"):
+        decoy_reward.main()
+    # results/reward_offline.py: the reward model alone, trained on the run's replay, scored on the same scenes
+    import results.reward_offline as reward_offline
+
+    rows = {}
+    for fresh in (False, True):
+        path = tmp_path / f"ro{fresh}.json"
+        argv = [str(out), "--updates", "4", "--every", "2", "--scenes", "1", "--out", str(path)]
+        monkeypatch.setattr(sys, "argv", ["reward_offline", *argv, *(["--fresh"] if fresh else [])])
+        reward_offline.main()
+        rows[fresh] = json.loads(path.read_text())["rows"]
+        assert [r["updates"] for r in rows[fresh]] == [0, 2, 4] and rows[fresh][0]["reward_loss"] is None
+        assert rows[fresh][1]["reward_loss"] > 0 and rows[fresh][2]["near_target"] != rows[fresh][0]["near_target"]
+        assert rows[fresh][0]["scenes_target_above_every_decoy"] in (0.0, 1.0)  # one scene
+    assert rows[True][0]["near_target"] != rows[False][0]["near_target"]  # --fresh starts from another model
+    monkeypatch.setattr(sys, "argv", ["reward_offline", str(out), "--seed-scenes", "100", "--scenes", "30"])
+    with pytest.raises(SystemExit, match="evaluation seeds"):
+        reward_offline.main()

@@ -179,3 +179,21 @@ def test_with_the_agent_log_only_a_process_restart_is_a_pause_however_long_the_g
     # without the log, the long gap is taken for a pause and the short one is not
     assert wall_time(SimpleNamespace(info=info, episodes=episodes)) == "46 min (1 pause left out)"  # 61.2 − 15
     assert restarts(SimpleNamespace(info=info, episodes=episodes)) is None
+
+
+def test_seed_episodes_names_r20s_decoys():
+    """R20 runs say that their random seed episodes went to decoys (all of them, or every Nth)."""
+    from types import SimpleNamespace
+
+    from results.cpu_table import seed_episodes
+
+    def run(**loop):
+        config = {"loop": {"seed_policy": "thirds", "seed_steps": 3000, **loop}}
+        return SimpleNamespace(info=SimpleNamespace(config=config, budget_env_steps=20_000))
+
+    assert seed_episodes(run()) == "R12 thirds, 3,000 steps"
+    assert seed_episodes(run(seed_decoys=0)) == "R12 thirds, 3,000 steps"
+    assert seed_episodes(run(seed_decoys=1)) == "R12 thirds, 3,000 steps, R20 decoys in the random ones"
+    assert seed_episodes(run(seed_decoys=2, scripted_every=3)) == (
+        "R12 thirds, 3,000 steps, R20 decoys in every 2nd random one; R13 every 3rd episode after"
+    )

@@ -314,6 +314,11 @@ class LoopConfig:
     # episode index a third each of random, scripted-oracle and per-step mixed episodes (S3's kinds, from
     # the env's oracle), so that the reward model sees the target reached and the goal achieved
     seed_policy: str = "random"
+    # R20 (ours, off in every preset): with R12, every N-th of its random seed episodes (N = 1: all) is played
+    # by the env's oracle sent to a decoy, another object than the target (``envs.DecoyOracle``); its steps are
+    # never cloned (R17). On Reach-Distinct the reward model without them predicted the on-target peak at every
+    # sphere (0: none)
+    seed_decoys: int = 0
     # R13 (ours, off in every preset): after the seed steps, every N-th episode (episode index k with
     # k % N == N - 1) is played by the env's oracle, scripted and mixed in turn, so that on-target and goal
     # states keep entering the replay while the actor learns (0: never, paper)
@@ -355,6 +360,12 @@ class LoopConfig:
             raise ValueError(f"scripted_every must be 0 (off) or >= 2, got {self.scripted_every}")
         if self.seed_steps < 0:
             raise ValueError(f"seed_steps must be >= 0, got {self.seed_steps}")
+        if self.seed_decoys < 0:
+            raise ValueError(f"seed_decoys must be >= 0 (0: off), got {self.seed_decoys}")
+        if self.seed_decoys and self.seed_policy == "random":
+            raise ValueError(
+                "seed_decoys (R20) turns R12's random seed episodes into decoys: it needs seed_policy 'thirds'"
+            )
         if self.handoff_every < 0:
             raise ValueError(f"handoff_every must be >= 0 (0: off), got {self.handoff_every}")
         if self.actor_pretrain_updates < 0 or self.actor_pretrain_batch < 1 or not self.actor_pretrain_lr > 0:

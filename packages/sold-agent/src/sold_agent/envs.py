@@ -118,3 +118,28 @@ def scripted_policy(env: gymnasium.Env) -> Any:
     from sold_envs.policies import scripted_policy as oracle
 
     return oracle(env)
+
+
+class DecoyOracle:
+    """R20: the env's scripted oracle sent to a decoy, another object than the target.
+
+    ``reset(info, rng)`` draws the decoy uniformly from the scene's other objects (one ``rng.integers``) and
+    says whether there is one; the oracle then plays as if the decoy were the target: Reach goes to the decoy
+    sphere, Push and Pick take the decoy block to the goal. The oracles read the target only through
+    ``info['target_pos']``, so that is the entry replaced."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        self.oracle = scripted_policy(env)
+        self.index: int | None = None
+
+    def reset(self, info: dict[str, Any], rng: np.random.Generator) -> bool:
+        others = [i for i in range(int(info["num_objects"])) if i != int(info["target_index"])]
+        self.oracle.reset()
+        self.index = others[int(rng.integers(len(others)))] if others else None
+        return self.index is not None
+
+    def __call__(self, info: dict[str, Any]) -> np.ndarray:
+        if self.index is None:
+            raise RuntimeError("DecoyOracle: reset() found no decoy in this scene")
+        shown = {**info, "target_pos": np.asarray(info["object_pos"])[self.index]}
+        return np.asarray(self.oracle(shown), np.float32)

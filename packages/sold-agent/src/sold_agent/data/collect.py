@@ -50,6 +50,19 @@ def episode_kind(policy: str, index: int) -> str:
     return "random" if policy == "random" else KINDS[index % 3]
 
 
+def seed_episode_kind(policy: str, index: int, decoys: int = 0) -> str:
+    """The kind of seed episode ``index`` (0-based) of a train run: R12's ``episode_kind``, except that with
+    R20's ``decoys`` = N > 0 every N-th of R12's random seed episodes (the j-th of them, j = index // 3, where
+    j % N == N - 1; N = 1: all) is 'decoy': the env's oracle sent to another object than the target, so that
+    the reward model sees the gripper at the wrong sphere (or the wrong block at the goal) earn nothing."""
+    if decoys < 0:
+        raise ValueError(f"decoys must be >= 0 (0: off), got {decoys}")
+    kind = episode_kind(policy, index)
+    if decoys and policy != "random" and kind == "random" and (index // 3) % decoys == decoys - 1:
+        return "decoy"
+    return kind
+
+
 def oracle_episode_kind(index: int, every: int) -> str | None:
     """R13: 'scripted' or 'mixed', in turn, for the run's episode ``index`` (0-based, seed episodes counted)
     where ``index % every == every - 1``, else None (the actor plays it); ``every`` = 0 (off): always None.
@@ -65,16 +78,23 @@ HANDOFF_SHARE = 0.5  # R16: the oracle plays at most this share of a hand-off ep
 
 
 def episode_player(
-    index: int, start_step: int, seed_steps: int, seed_policy: str, every: int, handoff_every: int = 0
+    index: int,
+    start_step: int,
+    seed_steps: int,
+    seed_policy: str,
+    every: int,
+    handoff_every: int = 0,
+    decoys: int = 0,
 ) -> tuple[str, str | None]:
     """Who plays episode ``index`` (0-based) of a train run, which starts at agent step ``start_step``:
-    ('seed', kind) while it starts inside the seed steps (R12's kinds; 'random' without R12), ('oracle',
+    ('seed', kind) while it starts inside the seed steps (R12's kinds, with R20's decoys; 'random' without
+    R12), ('oracle',
     'scripted' | 'mixed') where R13 gives it to the oracle, ('handoff', None) where R16 lets the oracle
     start it (``index % handoff_every == handoff_every - 1``; R13 first), else ('actor', None)."""
     if handoff_every < 0:
         raise ValueError(f"handoff_every must be >= 0, got {handoff_every}")
     if start_step < seed_steps:
-        return "seed", episode_kind(seed_policy, index)
+        return "seed", seed_episode_kind(seed_policy, index, decoys)
     kind = oracle_episode_kind(index, every)
     if kind:
         return "oracle", kind

@@ -194,9 +194,9 @@ def _weight(flag: str, value: float) -> float:
 
 
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
-    """The preset with --seed-policy and --seed-steps (R12), --scripted-every (R13), --handoff-every (R16),
-    --actor-gradient (R14), --replay-actor-weight (R15), --oracle-bc-weight (R17), --oracle-bc-moving-weight
-    (R19), --entropy-weight and --num-slots (S6) applied where given, checked."""
+    """The preset with --seed-policy and --seed-steps (R12), --seed-decoys (R20), --scripted-every (R13),
+    --handoff-every (R16), --actor-gradient (R14), --replay-actor-weight (R15), --oracle-bc-weight (R17),
+    --oracle-bc-moving-weight (R19), --entropy-weight and --num-slots (S6) applied where given, checked."""
     import dataclasses
 
     from sold_agent.config import ACTOR_GRADIENTS
@@ -209,6 +209,11 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
         if run.seed_steps < 0:
             raise ValueError(f"--seed-steps must be >= 0, got {run.seed_steps}")
         loop = dataclasses.replace(loop, seed_steps=run.seed_steps)
+    if run.seed_decoys is not None:
+        try:  # LoopConfig checks it: >= 0, and only with R12's --seed-policy thirds
+            loop = dataclasses.replace(loop, seed_decoys=run.seed_decoys)
+        except ValueError as error:
+            raise ValueError(f"--seed-decoys {run.seed_decoys}: {error}") from error
     if run.scripted_every is not None:
         if run.scripted_every < 0 or run.scripted_every == 1:
             raise ValueError(
@@ -328,6 +333,12 @@ class OnlineLoop:
                 self.oracle = envs.scripted_policy(self.env)
             except ValueError as error:
                 raise ValueError(f"{flag} needs the env's oracle: {error}") from error
+        # R20: the oracle sent to a decoy in some of R12's random seed episodes (the SOLD tasks only)
+        self.decoy = None
+        if self.loop.seed_decoys:
+            if not envs.has_scene_state(self.env):
+                raise ValueError("--seed-decoys (R20) sends the oracle to another object: it needs a SOLD task")
+            self.decoy = envs.DecoyOracle(self.env)
         self.info: dict[str, Any] = {}
         self.seed_kind = "random"  # what plays the current episode's seed steps
         self.oracle_kind: str | None = None  # R13: 'scripted' or 'mixed' where the oracle plays this episode
@@ -434,6 +445,7 @@ class OnlineLoop:
             self.loop.seed_policy,
             self.loop.scripted_every,
             self.loop.handoff_every,
+            self.loop.seed_decoys,
         )
         self.oracle_kind = kind if role == "oracle" else None
         # R16: the oracle starts the episode, the actor finishes it (one draw from the action stream)
@@ -442,6 +454,9 @@ class OnlineLoop:
         )
         if role == "seed":
             self.seed_kind = str(kind)
+            # R20: a scene with no other object than the target has no decoy; the episode plays random actions
+            if kind == "decoy" and not self.decoy.reset(info, self.rng):
+                self.seed_kind = "random"
         if self.oracle is not None and role != "actor":
             self.oracle.reset()
         self.episode = self.agent.observe(EpisodeState(), obs, True, info)
@@ -462,7 +477,9 @@ class OnlineLoop:
         else:
             space = self.env.action_space
             action = None
-            if self.oracle is not None:  # the oracle's action in scripted and mixed episodes
+            if kind == "decoy":  # R20: the oracle sent to a decoy; never flagged, so never cloned
+                action = np.clip(self.decoy(self.info), space.low, space.high).astype(np.float32)
+            elif self.oracle is not None:  # the oracle's action in scripted and mixed episodes
                 action = scripted_action(kind, self.oracle, self.info, self.rng, space.low, space.high)
                 by_oracle = kind == "scripted" and action is not None
             if action is None:

@@ -56,6 +56,9 @@ class TrainRun:
     random, scripted-oracle and per-step mixed seed episodes (the eight SOLD tasks; a deviation from the paper)"""
     seed_steps: int | None = None
     """agent steps before the first update, played by --seed-policy (default: the preset's, 250)"""
+    seed_decoys: int | None = None
+    """R20: every N-th of R12's random seed episodes (1: all) is the env's oracle sent to another object than
+    the target, never cloned; needs --seed-policy thirds (default: the preset's, 0 = none; a deviation)"""
     scripted_every: int | None = None
     """R13: after the seed steps, every N-th episode is the env's oracle, scripted and mixed in turn (default:
     the preset's, 0 = never; the eight SOLD tasks; a deviation from the paper)"""
