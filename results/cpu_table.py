@@ -209,11 +209,10 @@ def seed_episodes(run: Run) -> str:
     steps = loop.get("seed_steps")
     decoys = int(loop.get("seed_decoys", 0) or 0)  # R20: every Nth random seed episode goes to a decoy
     seeds = f"R12 {loop['seed_policy']}" + (f", {steps:,} steps" if steps is not None else "")
-    seeds += (
-        (f", R20 decoys in every {ordinal(decoys)} random one" if decoys > 1 else ", R20 decoys in the random ones")
-        if decoys
-        else ""
-    )
+    if decoys:
+        seeds += (
+            ", R20 decoys in the random ones" if decoys == 1 else f", R20 decoys in every {ordinal(decoys)} random one"
+        )
     return seeds + after
 
 

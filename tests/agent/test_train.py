@@ -1024,6 +1024,7 @@ def test_r20_seed_kinds_by_hand_and_the_decoy_oracle_picks_another_object():
 
     from sold_agent import envs
     from sold_agent.data.collect import episode_player, seed_episode_kind
+    from sold_envs.policies.scripted import MOVE_GAIN
 
     assert [seed_episode_kind("thirds", k, 2) for k in range(12)] == ["random", "scripted", "mixed", "decoy",
         "scripted", "mixed", "random", "scripted", "mixed", "decoy", "scripted", "mixed"]  # fmt: skip
@@ -1044,8 +1045,8 @@ def test_r20_seed_kinds_by_hand_and_the_decoy_oracle_picks_another_object():
             picked.add(decoy.index)
             assert decoy.index != info["target_index"] and decoy.index < info["num_objects"]
             toward = np.asarray(info["object_pos"][decoy.index]) - info["grip_pos"]
-            action = decoy(info)
-            assert action.shape == (4,) and np.dot(action[:3], toward) > 0  # it heads for the decoy
+            action = decoy(info)  # ReachPolicy's straight move, to the decoy and not to the target
+            assert action.shape == (4,) and np.allclose(action[:3], np.clip(MOVE_GAIN * toward, -1, 1), atol=1e-6)
         assert len(picked) > 1
         alone = {**info, "num_objects": 1, "target_index": 0}
         assert not decoy.reset(alone, rng)

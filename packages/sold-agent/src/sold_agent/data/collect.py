@@ -88,8 +88,7 @@ def episode_player(
 ) -> tuple[str, str | None]:
     """Who plays episode ``index`` (0-based) of a train run, which starts at agent step ``start_step``:
     ('seed', kind) while it starts inside the seed steps (R12's kinds, with R20's decoys; 'random' without
-    R12), ('oracle',
-    'scripted' | 'mixed') where R13 gives it to the oracle, ('handoff', None) where R16 lets the oracle
+    R12), ('oracle', 'scripted' | 'mixed') where R13 gives it to the oracle, ('handoff', None) where R16 lets the oracle
     start it (``index % handoff_every == handoff_every - 1``; R13 first), else ('actor', None)."""
     if handoff_every < 0:
         raise ValueError(f"handoff_every must be >= 0, got {handoff_every}")
