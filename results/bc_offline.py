@@ -30,6 +30,7 @@ import torch
 from results.handoff_eval import handoff_episode
 from results.state_run import load_state_run
 from sold_agent.agent import SOLDAgent
+from sold_agent.behavior.imitation import OracleWindows
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.train.checkpoint import load_checkpoint
 
@@ -71,10 +72,16 @@ def clone(
     label: dict | None = None,
 ) -> list[dict]:
     """``args.updates`` of R18's update (R17's loss alone, the actor's clip) on windows of ``args.batch`` from
-    REPLAY; before the first and every ``args.every`` updates one printed row: ``label``'s entries, the
-    updates, the mean imitation error since the last row (over the batches that hold oracle steps), the CPU
-    seconds since the first row began (the scoring included) and ``scores()``'s entries (the actor in eval mode)."""
+    REPLAY (with ``args.windows`` 'oracle', R21's OracleWindows); before the first and every ``args.every``
+    updates one printed row: ``label``'s entries, the updates, the mean imitation error since the last row
+    (over the batches that hold oracle steps), the CPU seconds since the first row began (the scoring
+    included) and ``scores()``'s entries (the actor in eval mode)."""
     rows, losses, start = [], [], time.process_time()
+    learn = agent.preset.learn
+    windows = None
+    if getattr(args, "windows", "replay") == "oracle":  # R21's windows, as the run's R18 would draw them
+        length = learn.actor_window + 1 if learn.actor_window else learn.seq_len
+        windows = OracleWindows(replay, length, getattr(args, "draw_weight", None) or 1.0)
     for update in range(args.updates + 1):
         if update % args.every == 0:
             agent.eval()
@@ -90,7 +97,10 @@ def clone(
             losses = []
         if update == args.updates:
             break
-        window = replay.sample(args.batch, agent.preset.learn.seq_len, generator)
+        if windows is None:
+            window = replay.sample(args.batch, learn.seq_len, generator)
+        else:
+            window = windows.sample(args.batch, generator)
         loss = agent.pretrain_actor(window, optimizer)
         if window.oracle[:, 1:].any():
             losses.append(loss)

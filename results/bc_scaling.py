@@ -10,7 +10,8 @@ The env's scripted oracle plays max(--sizes) episodes on seeds --data-seed on (d
 with state slots and R17's oracle flags. For each size K a fresh actor (initialised from --seed) is trained
 on the first K of them with R18's update (`SOLDAgent.pretrain_actor`: R17's loss alone, Adam at --lr,
 batches of --batch windows drawn with a generator seeded from --seed; with --moving-weight W, R19's loss: the
-oracle's steps that move the gripper count W times). Before the first update and every
+oracle's steps that move the gripper count W times; with --windows oracle, R21's windows, which end at an
+oracle step drawn uniformly, or a moving one --draw-weight times as often). Before the first update and every
 --every updates it plays --episodes eval-mode episodes from its own start on seeds --seed on (default
 8,800,000, as `bc_offline`: disjoint from the data, from training and from the evaluation seeds 123-222).
 
@@ -113,6 +114,14 @@ def main() -> None:
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--batch", type=int, default=32)
     parser.add_argument("--moving-weight", type=float, default=1.0, help="R19: weight of the oracle's moving steps")
+    parser.add_argument(
+        "--windows", choices=("replay", "oracle"), default="replay",
+        help="R21: 'oracle' draws the windows around the oracle's steps (behavior.imitation.OracleWindows)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--draw-weight", type=float,
+        help="with --windows oracle: how much likelier a moving step's window is drawn (default 1, as R21 in a run)",
+    )  # fmt: skip
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--seed", type=int, default=8_800_000)
     parser.add_argument("--data-seed", type=int, default=8_900_000)
@@ -160,6 +169,8 @@ def main() -> None:
         "lr": args.lr,
         "batch": args.batch,
         "moving_weight": args.moving_weight,
+        "windows": args.windows,
+        "draw_weight": args.draw_weight,
         "seed": args.seed,
         "data_seed": args.data_seed,
         "oracle_actions": profile,

@@ -110,6 +110,7 @@ ADDED_LATER = {
     "loop.actor_pretrain_batch": "32",
     "learn.oracle_bc_moving_weight": "1.0",
     "loop.seed_decoys": "0",
+    "loop.actor_pretrain_windows": '"replay"',
 }
 
 

@@ -16,10 +16,11 @@ from sold_agent.train.evaluate import load_agent
 
 def load_state_run(run: Path) -> tuple[Any, dict[str, Any], Any]:
     """-> (the agent of RUN's checkpoints/latest.pt, its config, a new env of its task with the agent attached);
-    the caller closes the env. Exits with a message for a run that is not on state slots."""
+    the caller closes the env, which renders no observation (R22; its episodes are the same). Exits with a
+    message for a run that is not on state slots."""
     agent, config = load_agent(run)
     if config["learn"]["autoencoder"] != "state":
         raise SystemExit(f"{run} is not a state-slot run (--autoencoder state)")
-    env = envs.make_env(config["env"])
+    env = envs.make_env(config["env"], pixels=False)  # R22: the state agent reads info, never the frames
     agent.attach_env(env)
     return agent, config, env

@@ -251,6 +251,53 @@ def test_r19_moving_steps_weigh_more_by_hand_and_weight_one_is_r17():
             LearnConfig(oracle_bc_moving_weight=bad)
 
 
+def test_r21_oracle_windows_end_at_oracle_steps_by_hand_and_refuse_what_they_cannot_draw():
+    """R21: every candidate is an oracle step (never the reset entry, never the actor's), its window ends at
+    it or starts at its episode's first entry, windows stay inside one episode across the ring's end, and
+    candidates are drawn in proportion to draw_weight (moving steps) and 1 (the others)."""
+    from sold_agent.behavior.imitation import OracleWindows
+    from sold_agent.data.replay import ReplayBuffer
+
+    replay = ReplayBuffer(20, (1, 1, 3), 4, slot_shape=(1, 2), oracle_flags=True)
+
+    def episode(length: int, oracle: bool, moving: int) -> None:
+        for i in range(length):  # entry i's action is [0.5, 0, 0, 0] (moving) for 1 <= i <= moving, else still
+            action = np.array([0.5 if 1 <= i <= moving else 0.0, 0, 0, 0], np.float32)
+            slots = np.full((1, 2), i, np.float32)  # the entry's index, to read windows back
+            # an oracle episode flags its reset entry too: it must still never be a candidate
+            replay.add(np.zeros((1, 1, 3), np.uint8), action, 0.0, i == 0, i == length - 1, slots, oracle)
+
+    episode(6, oracle=False, moving=2)  # ring 0-5: the actor's, never a candidate
+    episode(8, oracle=True, moving=2)  # ring 6-13
+    episode(10, oracle=True, moving=0)  # evicts the first: ring 14-19 and 0-3 (wraps)
+    windows = OracleWindows(replay, 3, draw_weight=10.0)
+    assert len(windows) == 7 + 9  # entries 1..7 and 1..9
+    # by hand, episode of 8: entries 1 and 2 start at 0, entry k >= 2 ends its window: [k - 2, k - 1, k]
+    expected = [[0, 1, 2], [0, 1, 2], [1, 2, 3], [2, 3, 4], [3, 4, 5], [4, 5, 6], [5, 6, 7]]
+    expected += [[0, 1, 2], [0, 1, 2], *([k - 2, k - 1, k] for k in range(3, 10))]
+    offsets = [(row - row[0]) % 20 for row in windows.rows]
+    assert all(list(o) == [0, 1, 2] for o in offsets)  # consecutive ring entries, the wrap included
+    starts = [6] * 7 + [14] * 9
+    assert [list((row - s) % 20) for row, s in zip(windows.rows, starts, strict=True)] == expected
+    assert windows.weights.tolist() == [10.0, 10.0, *[1.0] * 5, *[1.0] * 9]  # draw_weight on the moving steps
+    generator = torch.Generator().manual_seed(0)
+    window = windows.sample(4000, generator)
+    assert window.slots.shape == (4000, 3, 1, 2) and window.oracle[:, -1].all()
+    starts_at_zero = (window.slots[:, 0, 0, 0] == 0) & (window.slots[:, 1, 0, 0] == 1)
+    first_two = window.is_first[:, 0] & (np.abs(window.action[:, 1:, 0]).max(1) > 0)  # the 8-episode's start
+    assert first_two.mean() == pytest.approx(20 / 34, abs=0.03)  # 2·10 of 2·10 + 14·1
+    assert (first_two <= starts_at_zero).all()
+    assert not window.is_first[:, 1:].any()  # no window runs into the next episode
+    for make, message in (
+        (lambda: OracleWindows(replay, 1), "needs >= 2 entries"),
+        (lambda: OracleWindows(replay, 11), "no oracle step in an episode of >= 11"),
+        (lambda: OracleWindows(replay, 3, draw_weight=0.0), "draw_weight must be > 0"),
+        (lambda: OracleWindows(ReplayBuffer(5, (1,), 4), 2), "needs a replay with oracle flags"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            make()
+
+
 def test_replay_policy_sees_what_acting_shows_at_every_frame():
     """behavior.actor.replay_policy from frame 0: with an R6 window, each frame's distribution is the actor's
     on the last ``window`` frames up to it; without, on all of them."""

@@ -845,6 +845,71 @@ def test_r19_flag_is_checked_recorded_and_a_checkpoint_from_before_resumes(tmp_p
     _a_checkpoint_without_resumes(tmp_path, "learn.oracle_bc_moving_weight", {"oracle_bc_moving_weight": 10.0}, flags)
 
 
+def test_r21_flag_is_checked_recorded_changes_the_cloned_actor_and_a_checkpoint_from_before_resumes(tmp_path):
+    """R21 (--actor-pretrain-windows oracle): refused without R18 or with an unknown value; recorded; R18's
+    cloning on its windows gives another actor than on the replay's, and its error falls; a checkpoint from
+    before R21 resumes as 'replay' and refuses 'oracle'."""
+    from sold_agent.config import LoopConfig
+    from sold_agent.train.loop import _legacy_config
+
+    thirds = {"seed_policy": "thirds", "seed_steps": 75, "oracle_bc_weight": 1.0}
+    with pytest.raises(ValueError, match=r"--actor-pretrain-windows \(R21\) draws R18's cloning windows"):
+        train(run(tmp_path / "bad", None, autoencoder="state", actor_pretrain_windows="oracle", **thirds))
+    with pytest.raises(ValueError, match="--actor-pretrain-windows must be one of"):
+        train(run(tmp_path / "bad", None, autoencoder="state", actor_pretrain=10, actor_pretrain_windows="x", **thirds))
+    with pytest.raises(ValueError, match="actor_pretrain_windows must be one of"):
+        LoopConfig(actor_pretrain_windows="episodes")
+    assert not (tmp_path / "bad").exists()
+    assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["actor_pretrain_windows"] == "replay"
+    flags = {"actor_pretrain": 60, "oracle_bc_moving_weight": 10.0, **thirds}
+    actors = {}
+    for windows in ("replay", "oracle"):
+        out = tmp_path / windows
+        train(run(out, None, autoencoder="state", steps=100, actor_pretrain_windows=windows, **flags))
+        assert json.loads((out / "config.json").read_text())["loop"]["actor_pretrain_windows"] == windows
+        (row,) = [r for r in records(out, "metrics.jsonl") if "pretrain/actor_bc_loss_first" in r]
+        assert row["pretrain/actor_bc_loss_last"] < row["pretrain/actor_bc_loss_first"]
+        actors[windows] = torch.load(out / "checkpoints" / "latest.pt", weights_only=True)["agent"]["model"]
+    assert any(
+        not torch.equal(actors["replay"][k], actors["oracle"][k]) for k in actors["oracle"] if k.startswith("actor.")
+    )
+    _a_checkpoint_without_resumes(
+        tmp_path, "loop.actor_pretrain_windows", {"actor_pretrain_windows": "oracle"}, {"actor_pretrain": 10, **thirds}
+    )
+
+
+def test_r22_state_runs_render_no_frames_train_the_same_and_a_run_from_before_resumes_rendering(tmp_path, monkeypatch):
+    """R22: a state run's envs are made with pixels=False (empty observations in the replay and run.json,
+    no eval video) and it trains exactly as with frames: the same episodes, evaluations and metrics. A run
+    whose run.json records frames (begun before R22) resumes rendering, its frames replay loads, and it
+    continues as a straight run does. Pixel runs and the non-task envs keep their frames."""
+    import sold_agent.train.loop as loop_module
+    from sold_agent.train.loop import env_kwargs
+
+    flags = {"autoencoder": "state", "seed_policy": "thirds", "seed_steps": 75, "oracle_bc_weight": 1.0}
+    blind, seeing = tmp_path / "blind", tmp_path / "seeing"
+    train(run(blind, None, steps=150, **flags))
+    real = loop_module.env_kwargs
+    monkeypatch.setattr(loop_module, "env_kwargs", lambda run: {})  # as before R22
+    train(run(seeing, None, steps=150, **flags))
+    for name in ("episodes.jsonl", "evals.jsonl", "metrics.jsonl"):
+        assert records(blind, name) == records(seeing, name), name
+    assert json.loads((blind / "run.json").read_text())["observation_shape"] == [0]
+    assert json.loads((seeing / "run.json").read_text())["observation_shape"] == [64, 64, 3]
+    replays = [torch.load(p / "checkpoints" / "latest.pt", weights_only=True)["replay"] for p in (blind, seeing)]
+    assert replays[0]["arrays"]["obs"].shape[1:] == (0,) and replays[1]["arrays"]["obs"].shape[1:] == (64, 64, 3)
+    assert torch.equal(replays[0]["arrays"]["slots"], replays[1]["arrays"]["slots"])
+    assert not (blind / "videos").exists() and any((seeing / "videos").iterdir())
+    old = tmp_path / "old"
+    train(run(old, None, steps=50, **flags))  # still patched: a run from before R22
+    monkeypatch.setattr(loop_module, "env_kwargs", real)
+    assert env_kwargs(run(old, None, steps=150, resume=True, **flags)) == {}
+    train(run(old, None, steps=150, resume=True, **flags))
+    assert records(old, "episodes.jsonl") == records(seeing, "episodes.jsonl")
+    assert env_kwargs(run(blind, None, steps=200, resume=True, **flags)) == {"pixels": False}
+    assert env_kwargs(run(tmp_path / "px", None)) == {}  # a SAVi run sees frames
+
+
 def test_bc_offline_trains_the_actor_on_the_oracle_steps_alone_and_refuses_runs_without_flags(tmp_path, monkeypatch):
     """results/bc_offline.py on a small R17 run: scores before the first update and every ``every``, its
     imitation error falls, ``--fresh`` starts from another actor, and a run without R17's flags is refused."""

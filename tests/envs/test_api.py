@@ -218,7 +218,7 @@ def test_registration_keeps_the_kwargs_and_the_signature():
     assert inspect.signature(spec.entry_point).parameters["action_repeat"].default == 2
 
 
-@pytest.mark.parametrize("flag", ["fast_render", "distinct_distractor_colors", "exact_air_probability"])
+@pytest.mark.parametrize("flag", ["fast_render", "pixels", "distinct_distractor_colors", "exact_air_probability"])
 @pytest.mark.parametrize("value", ["no", "False", 0, 1, None, np.float64(1.0)])
 def test_flags_accept_only_bools(flag, value):
     with pytest.raises(ValueError, match=f"{flag} must be True or False"):
@@ -285,6 +285,30 @@ def test_renderer_refuses_copies_and_survives_partial_construction(make_env):
     partial.__del__()
     with pytest.raises(ValueError, match="unknown camera"):
         Renderer(env.model, 16, 16, "nowhere")  # fails before any GL resource exists
+
+
+@pytest.mark.parametrize("env_id", ["SOLD/PushDistinct-v0", "SOLD/ReachDistinctGroups-v0"])
+def test_pixels_false_renders_no_observation_and_changes_nothing_else(make_env, env_id):
+    """``pixels=False``: empty (0,) observations inside the observation space, and the same episode as with
+    pixels (rewards, info, truncation) for the same seed and actions; render() and segmentation still work."""
+    blind = make_env(env_id, pixels=False, render_mode="rgb_array", render_size=32)
+    seeing = make_env(env_id)
+    assert blind.observation_space.shape == (0,) and seeing.observation_space.shape == (64, 64, 3)
+    actions = np.random.default_rng(0).uniform(-1, 1, (blind.max_episode_steps, 4)).astype(np.float32)
+    (obs, info), (frame, reference) = blind.reset(seed=11), seeing.reset(seed=11)
+    assert obs.shape == (0,) and obs.dtype == np.uint8 and blind.observation_space.contains(obs)
+    assert frame.shape == (64, 64, 3)
+    for action in actions:
+        obs, reward, terminated, truncated, info = blind.step(action)
+        frame, expected, *ends, reference = seeing.step(action)
+        assert obs.shape == (0,) and reward == expected and [terminated, truncated] == ends
+        assert info.keys() == reference.keys()
+        for key, value in info.items():
+            np.testing.assert_array_equal(value, reference[key], err_msg=key)
+    assert truncated
+    assert blind.render().shape == (32, 32, 3)
+    np.testing.assert_array_equal(blind.render_segmentation(), seeing.render_segmentation())
+    np.testing.assert_array_equal(blind.project(info["grip_pos"]), seeing.project(reference["grip_pos"]))
 
 
 def test_fast_render_differs_only_at_edges(make_env):

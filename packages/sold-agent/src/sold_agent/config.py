@@ -18,6 +18,7 @@ import torch
 PresetName = Literal["paper", "small", "debug"]
 PRESETS: tuple[str, ...] = ("paper", "small", "debug")
 ACTOR_GRADIENTS: tuple[str, ...] = ("dynamics", "reinforce")  # R14
+ACTOR_PRETRAIN_WINDOWS: tuple[str, ...] = ("replay", "oracle")  # R21
 
 
 @dataclass(frozen=True)
@@ -347,6 +348,10 @@ class LoopConfig:
     actor_pretrain_updates: int = 0
     actor_pretrain_lr: float = 1e-3
     actor_pretrain_batch: int = 32
+    # R21 (ours, off in every preset): where R18's cloning windows come from. 'replay': uniformly from the
+    # replay, windows of learn.seq_len as the world model's; 'oracle': behavior.imitation.OracleWindows,
+    # each window ends at an oracle step drawn by R19's weight and is actor_window + 1 entries long
+    actor_pretrain_windows: str = "replay"
     pretrain_episodes: int = 400  # random episodes for SAVi pre-training when train gets no --savi ...
     # ... unless this is > 0: then that many frames, as episodes of 26 frames (paper, appendix "SAVi
     # Pretraining": about a million frames; 1,000,000 / 26 -> 38,462 episodes, ~12 GB of pixels)
@@ -371,6 +376,10 @@ class LoopConfig:
         if self.actor_pretrain_updates < 0 or self.actor_pretrain_batch < 1 or not self.actor_pretrain_lr > 0:
             raise ValueError(
                 "actor_pretrain_updates must be >= 0 (0: off), actor_pretrain_batch >= 1 and actor_pretrain_lr > 0"
+            )
+        if self.actor_pretrain_windows not in ACTOR_PRETRAIN_WINDOWS:
+            raise ValueError(
+                f"actor_pretrain_windows must be one of {ACTOR_PRETRAIN_WINDOWS}, got {self.actor_pretrain_windows!r}"
             )
         if self.handoff_every and self.scripted_every and math.gcd(self.handoff_every, self.scripted_every) > 1:
             raise ValueError(

@@ -18,6 +18,16 @@ def make_env(env_id: str, **kwargs: Any) -> gymnasium.Env:
     return gymnasium.make(env_id, **kwargs)
 
 
+def is_task(env_id: str) -> bool:
+    """Whether ``env_id`` is one of the eight SOLD tasks (the ids whose envs take ``pixels=False``)."""
+    from sold_envs.registration import EnvFactory
+    from sold_envs.tasks.env import ManipulationEnv
+
+    check_id(env_id)
+    factory = gymnasium.spec(env_id).entry_point
+    return isinstance(factory, EnvFactory) and issubclass(factory.env_class, ManipulationEnv)
+
+
 def has_segmentation(env: gymnasium.Env) -> bool:
     """Whether the env renders ground-truth instance ids (the eight SOLD tasks do, the wrappers do not)."""
     return callable(getattr(env.unwrapped, "render_segmentation", None))

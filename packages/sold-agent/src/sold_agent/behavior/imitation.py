@@ -19,7 +19,10 @@ weigh little.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
+
+from sold_agent.data.replay import ReplayBuffer, Window
 
 MOVING = 0.2  # R19: an action moves the gripper when the norm of its first three entries reaches this
 
@@ -45,3 +48,55 @@ def oracle_bc_loss(
     if mask.sum() > 0:
         metrics["train/actor_bc_loss"] = loss.item()
     return loss, metrics
+
+
+class OracleWindows:
+    """R21 (ours, off in every preset): R18's cloning windows drawn around the oracle's steps.
+
+    R18 draws its windows uniformly from the replay, as the world model's are: on Reach the oracle's
+    episodes are a third of the seed steps and its sphere is chosen in their first 2-3 steps, so few windows
+    hold the choice (results/sold_state_r19_d640: 640 demonstrations cloned in the run gave 5 %, the same
+    640 alone offline 30 %). Here every oracle step of the replay (entries 1.. of an episode whose flag is
+    set) is a candidate, drawn uniformly, or a moving step (R19's MOVING) ``draw_weight`` times as often,
+    and its window is the ``length`` entries that end at it, or the first ``length`` of its episode where
+    it lies closer to the start. With ``length`` = the actor's window (R6) + 1 the step's frame sees as much
+    history as when the actor acted, and a window at the episode's start sees exactly what the actor saw.
+    R17's loss then runs on the window unchanged (R19's weights included). The run draws uniformly
+    (draw_weight 1): offline, drawing the moving steps 10 times as often reached the target as often but
+    stayed on it less (results/sold_state_r21_reach).
+
+    The candidates are read once, at construction: build it on the replay that is then sampled (R18's
+    cloning runs at one training point, on a replay that does not change meanwhile)."""
+
+    def __init__(self, replay: ReplayBuffer, length: int, draw_weight: float = 1.0) -> None:
+        if length < 2:
+            raise ValueError(f"an imitation window needs >= 2 entries, got {length}")
+        if not draw_weight > 0:
+            raise ValueError(f"draw_weight must be > 0, got {draw_weight}")
+        if "oracle" not in replay.arrays:
+            raise ValueError("OracleWindows needs a replay with oracle flags (R17)")
+        self.replay, self.length = replay, length
+        rows, weights = [], []
+        for start, n in replay.episodes:
+            if n < length:
+                continue
+            index = (start + np.arange(n)) % replay.capacity
+            steps = np.flatnonzero(replay.arrays["oracle"][index[1:]]) + 1  # entry 0 is the reset, never acted
+            if steps.size == 0:
+                continue
+            first = np.clip(steps - (length - 1), 0, n - length)  # the window ends at the step, or starts at 0
+            rows.append(index[first[:, None] + np.arange(length)])
+            moving = np.linalg.norm(replay.arrays["action"][index[steps], :3], axis=1) >= MOVING
+            weights.append(np.where(moving, draw_weight, 1.0))
+        if not rows:
+            raise ValueError(f"the replay holds no oracle step in an episode of >= {length} entries")
+        self.rows = np.concatenate(rows)  # (candidates, length) ring indices
+        self.weights = torch.as_tensor(np.concatenate(weights))  # (candidates,) float64
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def sample(self, batch: int, generator: torch.Generator) -> Window:
+        """``batch`` windows (B = batch, T = length), candidates drawn with replacement by weight."""
+        picks = torch.multinomial(self.weights, batch, replacement=True, generator=generator)
+        return self.replay.window(self.rows[picks.numpy()])

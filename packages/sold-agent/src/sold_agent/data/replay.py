@@ -136,7 +136,11 @@ class ReplayBuffer:
             start, n = eligible[pick]
             offset = int(torch.randint(n - length + 1, (1,), generator=generator))
             rows.append((start + offset + np.arange(length)) % self.capacity)
-        index = np.stack(rows)  # (B, T)
+        return self.window(np.stack(rows))
+
+    def window(self, index: np.ndarray) -> Window:
+        """The steps at ring indices ``index`` (B, T), as a Window; the caller keeps each row inside one
+        stored episode."""
         return Window(**{name: self.arrays[name][index] for name in self.fields})
 
     def state_dict(self) -> dict:

@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
+from sold_agent.behavior.imitation import OracleWindows
 from sold_agent.config import PRETRAIN_EPISODE_FRAMES, preset, resolve_device, to_dict
 from sold_agent.data.collect import episode_player, handoff_steps, scripted_action
 from sold_agent.data.replay import ReplayBuffer
@@ -63,6 +64,19 @@ def replay_capacity(limit: int, steps: int, episode_len: int) -> int:
     and the 5th episode evicted the 1st)."""
     episodes = -(-steps // episode_len)
     return min(limit, episodes * (episode_len + 1))
+
+
+def env_kwargs(run: TrainRun) -> dict[str, Any]:
+    """R22: a state-slot run's envs render no observation (``pixels=False``): its agent reads the scene from
+    ``info``, and rendering was most of an env step (15 ms of which 13 on the dev VM). The episodes, rewards
+    and slots are the same; the replay's observations are empty and there are no eval videos. A resumed
+    run whose run.json records frames (it began before R22) keeps rendering, so that its replay loads."""
+    if run.autoencoder != "state" or not envs.is_task(run.env):
+        return {}
+    info = run_path(run) / "run.json"
+    if run.resume and info.exists() and json.loads(info.read_text()).get("observation_shape") != [0]:
+        return {}
+    return {"pixels": False}
 
 
 def evaluate_policy(agent: SOLDAgent, env: Any, episodes: int, seed: int, video: bool) -> dict[str, Any]:
@@ -132,7 +146,7 @@ def _evaluate(agent, eval_env, loop, index: int, step: int, repeat: int, out: Pa
     if record.success_rate is not None:
         values["eval/success_rate"] = record.success_rate
     log.log(step, values, env_steps=env_steps)
-    if loop.video and result["frames"]:
+    if loop.video and result["frames"] and result["frames"][0].size:  # R22's runs have no frames to show
         write_video(out / "videos" / f"eval_{env_steps}.mp4", video_frames(result["frames"]), fps=10)
     success = f", success {record.success_rate:.0%}" if record.success_rate is not None else ""
     bar.write(f"eval at {env_steps} env steps: return {record.return_mean:.2f}{success}", file=sys.stdout)
@@ -196,10 +210,11 @@ def _weight(flag: str, value: float) -> float:
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
     """The preset with --seed-policy and --seed-steps (R12), --seed-decoys (R20), --scripted-every (R13),
     --handoff-every (R16), --actor-gradient (R14), --replay-actor-weight (R15), --oracle-bc-weight (R17),
-    --oracle-bc-moving-weight (R19), --entropy-weight and --num-slots (S6) applied where given, checked."""
+    --oracle-bc-moving-weight (R19), --actor-pretrain (R18), --actor-pretrain-windows (R21), --entropy-weight
+    and --num-slots (S6) applied where given, checked."""
     import dataclasses
 
-    from sold_agent.config import ACTOR_GRADIENTS
+    from sold_agent.config import ACTOR_GRADIENTS, ACTOR_PRETRAIN_WINDOWS
     from sold_agent.data.collect import POLICIES
 
     loop = chosen.loop
@@ -250,6 +265,11 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
             loop = dataclasses.replace(loop, actor_pretrain_updates=run.actor_pretrain)
         except ValueError as error:
             raise ValueError(f"--actor-pretrain {run.actor_pretrain}: {error}") from error
+    if run.actor_pretrain_windows is not None:
+        windows = _one_of("--actor-pretrain-windows", run.actor_pretrain_windows, ACTOR_PRETRAIN_WINDOWS)
+        loop = dataclasses.replace(loop, actor_pretrain_windows=windows)
+        if not loop.actor_pretrain_updates:
+            raise ValueError("--actor-pretrain-windows (R21) draws R18's cloning windows: it needs --actor-pretrain")
     if loop.actor_pretrain_updates and not (learn.oracle_bc_weight > 0 and loop.seed_policy != "random"):
         raise ValueError(
             "--actor-pretrain (R18) clones the oracle's seed steps: it needs --oracle-bc-weight (R17) and "
@@ -292,8 +312,9 @@ class OnlineLoop:
         chosen = _with_run_flags(preset(run.preset, run.autoencoder), run)
         self.learn, self.loop = chosen.learn, chosen.loop
         device = resolve_device(run.device)
-        self.env = envs.make_env(run.env)
-        self.eval_env = envs.make_env(run.env)
+        kwargs = env_kwargs(run)
+        self.env = envs.make_env(run.env, **kwargs)
+        self.eval_env = envs.make_env(run.env, **kwargs)
         existed = run_path(run).exists()
         self.out = out = run_dir(run)
         try:
@@ -536,8 +557,15 @@ class OnlineLoop:
         loop = self.loop
         optimizer = torch.optim.Adam(self.agent.actor.parameters(), lr=loop.actor_pretrain_lr)
         losses = []
+        windows = None
+        if loop.actor_pretrain_windows == "oracle":  # R21
+            length = self.learn.actor_window + 1 if self.learn.actor_window else self.learn.seq_len
+            windows = OracleWindows(self.replay, length)  # uniformly over the oracle's steps
         for _ in range(loop.actor_pretrain_updates):
-            window = self.replay.sample(loop.actor_pretrain_batch, self.learn.seq_len, self.generator)
+            if windows is None:
+                window = self.replay.sample(loop.actor_pretrain_batch, self.learn.seq_len, self.generator)
+            else:
+                window = windows.sample(loop.actor_pretrain_batch, self.generator)
             losses.append(self.agent.pretrain_actor(window, optimizer))
         tenth = max(1, len(losses) // 10)
         first, last = float(np.mean(losses[:tenth])), float(np.mean(losses[-tenth:]))

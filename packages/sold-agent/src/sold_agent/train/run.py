@@ -83,6 +83,10 @@ class TrainRun:
     """R18: behaviour-cloning updates of the actor alone on the oracle's seed steps at the first training
     point, before the world-model burst (default: the preset's, 0 = none, paper); needs --oracle-bc-weight
     (R17) and R12's --seed-policy thirds (a deviation: MoDem's policy pre-training from demonstrations)"""
+    actor_pretrain_windows: Literal["replay", "oracle"] | None = None
+    """R21: where R18's cloning windows come from (default: the preset's, 'replay' = uniformly from the
+    replay); 'oracle' draws windows that end at the oracle's steps, its moving ones R19's weight times as
+    often, actor-window + 1 entries long; needs --actor-pretrain (a deviation)"""
     entropy_weight: float | None = None
     """the actor's entropy weight η (default: the preset's, 3e-4 as the reference code)"""
     num_slots: int | None = None

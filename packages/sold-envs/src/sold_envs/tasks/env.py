@@ -40,6 +40,10 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         image_size: observation height and width in pixels (at least 16).
         camera: observation camera, ``'frontview'`` (default) or another camera of the model.
         fast_render: turn MSAA off for observations (about 2x faster on a CPU, changes edge pixels).
+        pixels: ``False`` renders no observation: every observation is an empty ``(0,)`` uint8 array (the
+            observation space says so) and everything else (the scene, rewards, ``info``, ``render()``,
+            segmentation) is unchanged; for agents that read the scene from ``info``. Rendering is most of a
+            step on a CPU (about 12 of 15 ms on the 2-core dev VM).
         render_mode: ``None`` or ``'rgb_array'`` for ``render()``; ``'human'`` is refused (off-screen
             rendering only).
         render_size: ``render()`` frame size, an int or (height, width).
@@ -47,7 +51,8 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             replacement, as the reference code (decision E3).
         exact_air_probability: Pick only; ``True`` lifts exactly half of the goals (decision E5).
 
-    The flags (``fast_render``, ``distinct_distractor_colors``, ``exact_air_probability``) take bools only.
+    The flags (``fast_render``, ``pixels``, ``distinct_distractor_colors``, ``exact_air_probability``) take
+    bools only.
     A registered id fixes its family and ``target`` (see ``sold_envs.registration.EnvFactory``); the class
     itself builds any target rule. ``copy.deepcopy(env)`` gives an independent env (renderers are rebuilt
     on demand). ``elapsed_sim_steps`` counts the simulator steps of the current episode.
@@ -68,6 +73,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         image_size: int = 64,
         camera: str = "frontview",
         fast_render: bool = False,
+        pixels: bool = True,
         render_mode: str | None = None,
         render_size: int | tuple[int, int] = 256,
         distinct_distractor_colors: bool = True,
@@ -80,6 +86,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.action_repeat = validation.action_repeat(action_repeat, self.horizon)
         image_size = validation.image_size("image_size", image_size)
         fast_render = validation.flag("fast_render", fast_render)
+        self.pixels = validation.flag("pixels", pixels)
         distinct_distractor_colors = validation.flag("distinct_distractor_colors", distinct_distractor_colors)
         exact_air_probability = validation.flag("exact_air_probability", exact_air_probability)
         rule_class = TARGET_RULES[target]
@@ -122,7 +129,8 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self._obs_key = (camera, image_size, image_size, fast_render)
         self._render_size = validation.render_size(render_size)
 
-        self.observation_space = gymnasium.spaces.Box(0, 255, (image_size, image_size, 3), np.uint8)
+        shape = (image_size, image_size, 3) if self.pixels else (0,)
+        self.observation_space = gymnasium.spaces.Box(0, 255, shape, np.uint8)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (4,), np.float32)
         self._contype0 = self.model.geom_contype.copy()
         self._conaffinity0 = self.model.geom_conaffinity.copy()
@@ -208,7 +216,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     def render_segmentation(self, camera: str | None = None, size: int | None = None) -> np.ndarray:
         """(H, W) int array of segment ids (``SegmentationLabels`` documents them) for the current state."""
         camera = self.camera if camera is None else camera
-        size = self.observation_space.shape[0] if size is None else int(size)
+        size = self._obs_key[1] if size is None else int(size)  # the observation size, with pixels or not
         types, ids = self._renderer(camera, size, size, fast=True, segmentation=True).render_objects(self.data)
         return self.labels.label(types, ids)
 
@@ -218,7 +226,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         convention of ``sold_envs.core.camera``: pixel ``[r, c]`` has its centre at (c + 0.5, r + 0.5)."""
         camera = self.camera if camera is None else camera
         validation.check_choice("camera", camera, [self.model.camera(i).name for i in range(self.model.ncam)])
-        size = self.observation_space.shape[0] if size is None else int(size)
+        size = self._obs_key[1] if size is None else int(size)  # the observation size, with pixels or not
         return project_points(self.model, self.data, camera, points, size)
 
     def close(self) -> None:
@@ -315,6 +323,8 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return renderer
 
     def _observe(self) -> np.ndarray:
+        if not self.pixels:
+            return np.zeros((0,), np.uint8)
         camera, height, width, fast = self._obs_key
         return self._renderer(camera, height, width, fast).render(self.data)
 
