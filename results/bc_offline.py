@@ -70,18 +70,15 @@ def clone(
     generator: torch.Generator,
     scores: Callable[[], dict],
     label: dict | None = None,
+    windows: OracleWindows | None = None,
 ) -> list[dict]:
     """``args.updates`` of R18's update (R17's loss alone, the actor's clip) on windows of ``args.batch`` from
-    REPLAY (with ``args.windows`` 'oracle', R21's OracleWindows); before the first and every ``args.every``
+    REPLAY (or from ``windows``, R21's); before the first and every ``args.every``
     updates one printed row: ``label``'s entries, the updates, the mean imitation error since the last row
     (over the batches that hold oracle steps), the CPU seconds since the first row began (the scoring
     included) and ``scores()``'s entries (the actor in eval mode)."""
     rows, losses, start = [], [], time.process_time()
     learn = agent.preset.learn
-    windows = None
-    if getattr(args, "windows", "replay") == "oracle":  # R21's windows, as the run's R18 would draw them
-        length = learn.actor_window + 1 if learn.actor_window else learn.seq_len
-        windows = OracleWindows(replay, length, getattr(args, "draw_weight", None) or 1.0)
     for update in range(args.updates + 1):
         if update % args.every == 0:
             agent.eval()

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import time
 from pathlib import Path
 
@@ -34,7 +35,7 @@ from results.handoff_eval import score
 from results.state_run import load_state_run
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
-from sold_agent.behavior.imitation import MOVING
+from sold_agent.behavior.imitation import MOVING, OracleWindows, oracle_window_length
 from sold_agent.data.replay import ReplayBuffer
 from sold_agent.train.evaluate import EvaluateRun
 
@@ -119,7 +120,7 @@ def main() -> None:
         help="R21: 'oracle' draws the windows around the oracle's steps (behavior.imitation.OracleWindows)",
     )  # fmt: skip
     parser.add_argument(
-        "--draw-weight", type=float,
+        "--draw-weight", type=float, default=1.0,
         help="with --windows oracle: how much likelier a moving step's window is drawn (default 1, as R21 in a run)",
     )  # fmt: skip
     parser.add_argument("--episodes", type=int, default=30)
@@ -131,6 +132,10 @@ def main() -> None:
         raise SystemExit("--sizes, --updates, --every, --batch and --episodes must be >= 1, --lr > 0")
     if not args.moving_weight > 0:
         raise SystemExit("--moving-weight must be > 0")
+    if not (math.isfinite(args.draw_weight) and args.draw_weight > 0):
+        raise SystemExit("--draw-weight must be finite and > 0")
+    if args.draw_weight != 1.0 and args.windows != "oracle":
+        raise SystemExit("--draw-weight weighs R21's windows: it needs --windows oracle")
     scoring = range(args.seed, args.seed + args.episodes)
     data = range(args.data_seed, args.data_seed + max(args.sizes))
     if overlap(scoring, data):
@@ -160,7 +165,10 @@ def main() -> None:
             agent.actor.load_state_dict(fresh)
             optimizer = torch.optim.Adam(agent.actor.parameters(), lr=args.lr)
             generator = torch.Generator().manual_seed(args.seed)
-            rows += clone(agent, replay, args, optimizer, generator, scores, {"oracle_episodes": size})
+            windows = None
+            if args.windows == "oracle":  # R21's windows, as a run's R18 draws them (with --draw-weight)
+                windows = OracleWindows(replay, oracle_window_length(agent.preset.learn), args.draw_weight)
+            rows += clone(agent, replay, args, optimizer, generator, scores, {"oracle_episodes": size}, windows)
     finally:
         env.close()
     summary = {

@@ -255,7 +255,7 @@ def test_r21_oracle_windows_end_at_oracle_steps_by_hand_and_refuse_what_they_can
     """R21: every candidate is an oracle step (never the reset entry, never the actor's), its window ends at
     it or starts at its episode's first entry, windows stay inside one episode across the ring's end, and
     candidates are drawn in proportion to draw_weight (moving steps) and 1 (the others)."""
-    from sold_agent.behavior.imitation import OracleWindows
+    from sold_agent.behavior.imitation import OracleWindows, oracle_window_length
     from sold_agent.data.replay import ReplayBuffer
 
     replay = ReplayBuffer(20, (1, 1, 3), 4, slot_shape=(1, 2), oracle_flags=True)
@@ -288,6 +288,9 @@ def test_r21_oracle_windows_end_at_oracle_steps_by_hand_and_refuse_what_they_can
     assert first_two.mean() == pytest.approx(20 / 34, abs=0.03)  # 2·10 of 2·10 + 14·1
     assert (first_two <= starts_at_zero).all()
     assert not window.is_first[:, 1:].any()  # no window runs into the next episode
+    assert oracle_window_length(preset("small", "state").learn) == 5  # R6's 4 frames + the imitated entry
+    debug = preset("debug", "state").learn
+    assert debug.actor_window == 0 and oracle_window_length(debug) == debug.seq_len
     for make, message in (
         (lambda: OracleWindows(replay, 1), "needs >= 2 entries"),
         (lambda: OracleWindows(replay, 11), "no oracle step in an episode of >= 11"),

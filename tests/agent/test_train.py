@@ -859,6 +859,9 @@ def test_r21_flag_is_checked_recorded_changes_the_cloned_actor_and_a_checkpoint_
         train(run(tmp_path / "bad", None, autoencoder="state", actor_pretrain=10, actor_pretrain_windows="x", **thirds))
     with pytest.raises(ValueError, match="actor_pretrain_windows must be one of"):
         LoopConfig(actor_pretrain_windows="episodes")
+    short = {**thirds, "seed_steps": 30}  # R12's scripted seed episode 1 would not be stored by step 30
+    with pytest.raises(ValueError, match=r"--actor-pretrain \(R18\) clones the oracle's stored seed episodes.*>= 50"):
+        train(run(tmp_path / "bad", None, autoencoder="state", actor_pretrain=10, **short))
     assert not (tmp_path / "bad").exists()
     assert _legacy_config({"loop": {"seed_steps": 250}})["loop"]["actor_pretrain_windows"] == "replay"
     flags = {"actor_pretrain": 60, "oracle_bc_moving_weight": 10.0, **thirds}
@@ -884,6 +887,7 @@ def test_r22_state_runs_render_no_frames_train_the_same_and_a_run_from_before_re
     whose run.json records frames (begun before R22) resumes rendering, its frames replay loads, and it
     continues as a straight run does. Pixel runs and the non-task envs keep their frames."""
     import sold_agent.train.loop as loop_module
+    from sold_agent import envs
     from sold_agent.train.loop import env_kwargs
 
     flags = {"autoencoder": "state", "seed_policy": "thirds", "seed_steps": 75, "oracle_bc_weight": 1.0}
@@ -908,6 +912,8 @@ def test_r22_state_runs_render_no_frames_train_the_same_and_a_run_from_before_re
     assert records(old, "episodes.jsonl") == records(seeing, "episodes.jsonl")
     assert env_kwargs(run(blind, None, steps=200, resume=True, **flags)) == {"pixels": False}
     assert env_kwargs(run(tmp_path / "px", None)) == {}  # a SAVi run sees frames
+    dmc = run(tmp_path / "dmc", None, env="SOLD/DMC-CartpoleBalance-v0", autoencoder="state")
+    assert not envs.is_task(dmc.env) and envs.is_task(ENV) and env_kwargs(dmc) == {}  # no pixels flag there
 
 
 def test_bc_offline_trains_the_actor_on_the_oracle_steps_alone_and_refuses_runs_without_flags(tmp_path, monkeypatch):
@@ -981,6 +987,19 @@ def test_bc_scaling_clones_fresh_actors_on_the_oracles_episodes_by_count(tmp_pat
     moved = json.loads(weighted.read_text())
     assert summaries[0]["moving_weight"] == 1.0 and moved["moving_weight"] == 10.0
     assert moved["rows"][0]["return"] == rows[0]["return"] and moved["rows"][1]["bc_loss"] != rows[1]["bc_loss"]
+    oracle = tmp_path / "o.json"  # R21's windows: the same seeds and start, other updates
+    monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), *argv, "--windows", "oracle", "--out", str(oracle)])
+    bc_scaling.main()
+    drawn = json.loads(oracle.read_text())
+    assert (drawn["windows"], drawn["draw_weight"], summaries[0]["windows"]) == ("oracle", 1.0, "replay")
+    assert drawn["rows"][0]["return"] == rows[0]["return"] and drawn["rows"][1]["bc_loss"] != rows[1]["bc_loss"]
+    for bad, message in (
+        (["--draw-weight", "0"], "finite and > 0"),
+        (["--draw-weight", "3"], "needs --windows oracle"),
+    ):
+        monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), *bad, "--out", str(tmp_path / "x.json")])
+        with pytest.raises(SystemExit, match=message):
+            bc_scaling.main()
     monkeypatch.setattr(sys, "argv", ["bc_scaling", str(out), "--seed", "8900001", "--out", str(tmp_path / "c.json")])
     with pytest.raises(SystemExit, match="overlap"):
         bc_scaling.main()
@@ -999,7 +1018,7 @@ def test_load_state_run_attaches_the_env_and_refuses_runs_on_other_slots(tmp_pat
     agent, config, env = state_run.load_state_run(out)
     try:
         assert config["env"] == ENV and config["step"] == 25 and agent.state_slots is not None
-        assert env.spec.id == ENV
+        assert env.spec.id == ENV and env.observation_space.shape == (0,)  # R22: no frames
     finally:
         env.close()
     savi_config = {**config, "learn": {**config["learn"], "autoencoder": "savi"}}

@@ -350,7 +350,8 @@ class LoopConfig:
     actor_pretrain_batch: int = 32
     # R21 (ours, off in every preset): where R18's cloning windows come from. 'replay': uniformly from the
     # replay, windows of learn.seq_len as the world model's; 'oracle': behavior.imitation.OracleWindows,
-    # each window ends at an oracle step drawn by R19's weight and is actor_window + 1 entries long
+    # each window ends at an oracle step drawn uniformly and is actor_window + 1 entries long (seq_len
+    # where actor_window is 0)
     actor_pretrain_windows: str = "replay"
     pretrain_episodes: int = 400  # random episodes for SAVi pre-training when train gets no --savi ...
     # ... unless this is > 0: then that many frames, as episodes of 26 frames (paper, appendix "SAVi

@@ -15,6 +15,8 @@ w_t = m_t·(1 + (W − 1)·[‖a_t,xyz‖ ≥ MOVING]). On Reach the oracle move
 still for the other ~22 (results/sold_state_r18_reach/oracle_actions.json: 86 % of its steps are near-zero
 actions), so with W = 1 the loss is mostly about holding still, and the few steps that choose the sphere
 weigh little.
+
+R21 (ours, off in every preset): ``OracleWindows`` draws R18's cloning windows at the oracle's steps.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from sold_agent.config import LearnConfig
 from sold_agent.data.replay import ReplayBuffer, Window
 
 MOVING = 0.2  # R19: an action moves the gripper when the norm of its first three entries reaches this
@@ -50,6 +53,12 @@ def oracle_bc_loss(
     return loss, metrics
 
 
+def oracle_window_length(learn: LearnConfig) -> int:
+    """R21's window length: the actor's history (R6) plus the entry whose action it imitates; the training
+    window's length where the actor sees all of it (actor_window 0)."""
+    return learn.actor_window + 1 if learn.actor_window else learn.seq_len
+
+
 class OracleWindows:
     """R21 (ours, off in every preset): R18's cloning windows drawn around the oracle's steps.
 
@@ -61,7 +70,10 @@ class OracleWindows:
     and its window is the ``length`` entries that end at it, or the first ``length`` of its episode where
     it lies closer to the start. With ``length`` = the actor's window (R6) + 1 the step's frame sees as much
     history as when the actor acted, and a window at the episode's start sees exactly what the actor saw.
-    R17's loss then runs on the window unchanged (R19's weights included). The run draws uniformly
+    R17's loss then runs on the window unchanged (R19's weights included): it also fits the window's other
+    oracle steps, those before the drawn one with less history (for a 5-entry window in a 25-step oracle
+    episode, step k is fitted from the windows of 4, 5, 6, 7 draws for k = 1..4, of 4 in the middle and of
+    3, 2, 1 for the last three steps). The run draws uniformly
     (draw_weight 1): offline, drawing the moving steps 10 times as often reached the target as often but
     stayed on it less (results/sold_state_r21_reach).
 

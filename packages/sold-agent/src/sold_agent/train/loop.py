@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from sold_agent import envs
 from sold_agent.agent import EpisodeState, SOLDAgent
-from sold_agent.behavior.imitation import OracleWindows
+from sold_agent.behavior.imitation import OracleWindows, oracle_window_length
 from sold_agent.config import PRETRAIN_EPISODE_FRAMES, preset, resolve_device, to_dict
 from sold_agent.data.collect import episode_player, handoff_steps, scripted_action
 from sold_agent.data.replay import ReplayBuffer
@@ -385,6 +385,14 @@ class OnlineLoop:
                 f"{loop.seed_policy}, {loop.seed_steps} seed steps of episodes of {episode_len}): add --seed-policy "
                 "thirds with more seed steps than one episode, --scripted-every or --handoff-every"
             )
+        if loop.actor_pretrain_updates and loop.seed_steps < 2 * episode_len:
+            # R18 clones at the first training point (step seed_steps), from the stored episodes only: R12's
+            # scripted seed episode 1 is stored when it ends, at step 2 · episode_len
+            raise ValueError(
+                f"--actor-pretrain (R18) clones the oracle's stored seed episodes, but {loop.seed_steps} seed "
+                f"steps end before R12's first scripted one (steps {episode_len}-{2 * episode_len - 1}) is "
+                f"stored: give --seed-steps >= {2 * episode_len}"
+            )
         slot_shape = None
         if agent.uses_slot_cache:
             num_slots = agent.state_slots.num_slots if agent.state_slots else chosen.savi.num_slots
@@ -559,8 +567,7 @@ class OnlineLoop:
         losses = []
         windows = None
         if loop.actor_pretrain_windows == "oracle":  # R21
-            length = self.learn.actor_window + 1 if self.learn.actor_window else self.learn.seq_len
-            windows = OracleWindows(self.replay, length)  # uniformly over the oracle's steps
+            windows = OracleWindows(self.replay, oracle_window_length(self.learn))  # uniformly over its steps
         for _ in range(loop.actor_pretrain_updates):
             if windows is None:
                 window = self.replay.sample(loop.actor_pretrain_batch, self.learn.seq_len, self.generator)

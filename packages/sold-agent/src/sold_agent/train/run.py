@@ -85,8 +85,8 @@ class TrainRun:
     (R17) and R12's --seed-policy thirds (a deviation: MoDem's policy pre-training from demonstrations)"""
     actor_pretrain_windows: Literal["replay", "oracle"] | None = None
     """R21: where R18's cloning windows come from (default: the preset's, 'replay' = uniformly from the
-    replay); 'oracle' draws windows that end at the oracle's steps, its moving ones R19's weight times as
-    often, actor-window + 1 entries long; needs --actor-pretrain (a deviation)"""
+    replay); 'oracle' draws windows that end at an oracle step drawn uniformly, the actor's window + 1
+    entries long (the training window where the actor sees all of it); needs --actor-pretrain (a deviation)"""
     entropy_weight: float | None = None
     """the actor's entropy weight η (default: the preset's, 3e-4 as the reference code)"""
     num_slots: int | None = None
