@@ -294,7 +294,8 @@ def test_r21_oracle_windows_end_at_oracle_steps_by_hand_and_refuse_what_they_can
     for make, message in (
         (lambda: OracleWindows(replay, 1), "needs >= 2 entries"),
         (lambda: OracleWindows(replay, 11), "no oracle step in an episode of >= 11"),
-        (lambda: OracleWindows(replay, 3, draw_weight=0.0), "draw_weight must be > 0"),
+        (lambda: OracleWindows(replay, 3, draw_weight=0.0), "draw_weight must be finite and > 0"),
+        (lambda: OracleWindows(replay, 3, draw_weight=math.inf), "draw_weight must be finite and > 0"),
         (lambda: OracleWindows(ReplayBuffer(5, (1,), 4), 2), "needs a replay with oracle flags"),
     ):
         with pytest.raises(ValueError, match=message):

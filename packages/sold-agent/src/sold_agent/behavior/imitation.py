@@ -21,6 +21,8 @@ R21 (ours, off in every preset): ``OracleWindows`` draws R18's cloning windows a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 
@@ -73,9 +75,8 @@ class OracleWindows:
     R17's loss then runs on the window unchanged (R19's weights included): it also fits the window's other
     oracle steps, those before the drawn one with less history (for a 5-entry window in a 25-step oracle
     episode, step k is fitted from the windows of 4, 5, 6, 7 draws for k = 1..4, of 4 in the middle and of
-    3, 2, 1 for the last three steps). The run draws uniformly
-    (draw_weight 1): offline, drawing the moving steps 10 times as often reached the target as often but
-    stayed on it less (results/sold_state_r21_reach).
+    3, 2, 1 for the last three steps). The run draws uniformly (draw_weight 1): offline, drawing the moving
+    steps 10 times as often touched the target as often but stayed on it less (results/sold_state_r21_reach).
 
     The candidates are read once, at construction: build it on the replay that is then sampled (R18's
     cloning runs at one training point, on a replay that does not change meanwhile)."""
@@ -83,8 +84,8 @@ class OracleWindows:
     def __init__(self, replay: ReplayBuffer, length: int, draw_weight: float = 1.0) -> None:
         if length < 2:
             raise ValueError(f"an imitation window needs >= 2 entries, got {length}")
-        if not draw_weight > 0:
-            raise ValueError(f"draw_weight must be > 0, got {draw_weight}")
+        if not (math.isfinite(draw_weight) and draw_weight > 0):  # an infinite weight breaks the draw
+            raise ValueError(f"draw_weight must be finite and > 0, got {draw_weight}")
         if "oracle" not in replay.arrays:
             raise ValueError("OracleWindows needs a replay with oracle flags (R17)")
         self.replay, self.length = replay, length
