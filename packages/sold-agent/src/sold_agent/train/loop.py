@@ -68,9 +68,10 @@ def replay_capacity(limit: int, steps: int, episode_len: int) -> int:
 
 def env_kwargs(run: TrainRun) -> dict[str, Any]:
     """R22: a state-slot run's envs render no observation (``pixels=False``): its agent reads the scene from
-    ``info``, and rendering was most of an env step (15 ms of which 13 on the dev VM). The episodes, rewards
-    and slots are the same; the replay's observations are empty and there are no eval videos. A resumed
-    run whose run.json records frames (it began before R22) keeps rendering, so that its replay loads."""
+    ``info``, and rendering was most of an env step (Reach: 8.4 ms against 1.3, benchmarks/state_steps.py).
+    The episodes, rewards and slots are the same; the replay's observations are empty and there are no eval
+    videos. A resumed run whose run.json records frames (it began before R22) keeps rendering, so that its
+    replay loads."""
     if run.autoencoder != "state" or not envs.is_task(run.env):
         return {}
     info = run_path(run) / "run.json"
@@ -131,7 +132,8 @@ def _evaluate(agent, eval_env, loop, index: int, step: int, repeat: int, out: Pa
     from sold_envs.protocol import EvalRecord, eval_episode_seed
 
     # episode i is reset with eval_episode_seed(index, i), the protocol's seeds shared by every method
-    result = evaluate_policy(agent, eval_env, loop.eval_episodes, eval_episode_seed(index, 0), loop.video)
+    video = loop.video and len(eval_env.observation_space.shape) == 3  # R22's envs have no frames to show
+    result = evaluate_policy(agent, eval_env, loop.eval_episodes, eval_episode_seed(index, 0), video)
     env_steps = step * repeat
     record = EvalRecord.from_episodes(
         env_steps,
@@ -146,7 +148,7 @@ def _evaluate(agent, eval_env, loop, index: int, step: int, repeat: int, out: Pa
     if record.success_rate is not None:
         values["eval/success_rate"] = record.success_rate
     log.log(step, values, env_steps=env_steps)
-    if loop.video and result["frames"] and result["frames"][0].size:  # R22's runs have no frames to show
+    if video and result["frames"]:
         write_video(out / "videos" / f"eval_{env_steps}.mp4", video_frames(result["frames"]), fps=10)
     success = f", success {record.success_rate:.0%}" if record.success_rate is not None else ""
     bar.write(f"eval at {env_steps} env steps: return {record.return_mean:.2f}{success}", file=sys.stdout)

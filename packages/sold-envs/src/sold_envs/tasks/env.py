@@ -43,7 +43,7 @@ class ManipulationEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         pixels: ``False`` renders no observation: every observation is an empty ``(0,)`` uint8 array (the
             observation space says so) and everything else (the scene, rewards, ``info``, ``render()``,
             segmentation) is unchanged; for agents that read the scene from ``info``. Rendering is most of a
-            step on a CPU (about 13 of 15 ms on the 2-core dev VM).
+            step on a CPU (Reach: 8.4 ms with, 1.3 ms without; benchmarks/state_steps.py).
         render_mode: ``None`` or ``'rgb_array'`` for ``render()``; ``'human'`` is refused (off-screen
             rendering only).
         render_size: ``render()`` frame size, an int or (height, width).
