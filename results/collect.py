@@ -111,6 +111,7 @@ ADDED_LATER = {
     "learn.oracle_bc_moving_weight": "1.0",
     "loop.seed_decoys": "0",
     "loop.actor_pretrain_windows": '"replay"',
+    "loop.oracle_advice": "false",
 }
 
 

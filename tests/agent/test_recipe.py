@@ -302,6 +302,51 @@ def test_r21_oracle_windows_end_at_oracle_steps_by_hand_and_refuse_what_they_can
             make()
 
 
+def test_r23_advice_labels_every_step_for_the_windows_and_the_imitation_loss_by_hand():
+    """R23: with the oracle's answers in the replay every entry 1.. of every episode is a cloning candidate,
+    the actor's included, its answer deciding whether it moves; R17's loss then fits the actor's mean to the
+    answers at every step, whatever was done there and whoever did it, by hand."""
+    from sold_agent.behavior.actor import replay_policy
+    from sold_agent.behavior.imitation import OracleWindows
+
+    replay = ReplayBuffer(20, (1, 1, 3), 4, slot_shape=(1, 2), oracle_flags=True, advice=True)
+    with pytest.raises(ValueError, match="advice must be given exactly"):
+        replay.add(np.zeros((1, 1, 3), np.uint8), np.zeros(4, np.float32), 0.0, True, False, np.zeros((1, 2)), False)
+    for length, oracle in ((6, False), (8, True)):  # the actor's episode, then the oracle's
+        for i in range(length):  # the actions never move; the answers move at entries 1 and 2
+            advice = np.array([0.5 if 1 <= i <= 2 else 0.0, 0, 0, 0], np.float32)
+            slots = np.full((1, 2), i, np.float32)
+            replay.add(
+                np.zeros((1, 1, 3), np.uint8),
+                np.zeros(4, np.float32),
+                0.0,
+                i == 0,
+                i == length - 1,
+                slots,
+                oracle,
+                advice,
+            )
+    windows = OracleWindows(replay, 3, draw_weight=10.0)
+    assert len(windows) == 5 + 7  # entries 1..5 of the actor's episode, 1..7 of the oracle's
+    assert windows.weights.tolist() == [10.0, 10.0, 1.0, 1.0, 1.0, 10.0, 10.0, *[1.0] * 5]
+
+    torch.manual_seed(0)
+    agent = SOLDAgent(preset("debug", "state"), action_dim=4)
+    slots = torch.randn(2, 4, 3, FEATURES)
+    actions, advice = torch.randn(2, 4, 4), torch.rand(2, 4, 4) * 2 - 1
+    oracle = torch.tensor([[False, True, False, False], [False, False, False, False]])
+    with torch.no_grad():
+        means = replay_policy(agent.actor, slots, 0, agent.preset.learn.actor_window).mean  # (2, 3, 4)
+        expected = ((means - advice[:, 1:]) ** 2).sum(-1).mean()  # every step, equal weights (R19 off)
+        got, metrics = agent._imitation_loss(slots, actions, oracle, advice)
+        torch.testing.assert_close(got, expected)
+        assert metrics["actor/bc_share"] == 1.0
+        other, _ = agent._imitation_loss(slots, torch.randn(2, 4, 4), ~oracle, advice)  # not what was done
+        torch.testing.assert_close(other, expected)
+        flagged, _ = agent._imitation_loss(slots, actions, oracle)  # without: only the flagged step, R17
+        torch.testing.assert_close(flagged, ((means[0, 0] - actions[0, 1]) ** 2).sum())
+
+
 def test_replay_policy_sees_what_acting_shows_at_every_frame():
     """behavior.actor.replay_policy from frame 0: with an R6 window, each frame's distribution is the actor's
     on the last ``window`` frames up to it; without, on all of them."""

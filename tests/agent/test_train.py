@@ -881,6 +881,60 @@ def test_r21_flag_is_checked_recorded_changes_the_cloned_actor_and_a_checkpoint_
     )
 
 
+def test_r23_asks_the_oracle_once_a_step_stores_its_answers_changes_no_seed_step_and_resumes(tmp_path, monkeypatch):
+    """R23 (--oracle-advice): refused without R17; the oracle is asked once at every step whoever acts, the
+    replay keeps its answers in order (zeros at resets, the action itself where the oracle acted); the seed
+    steps are those of a run without it (Reach's oracle has no memory), the actor trained on them differs; a
+    split run replays the straight one; a checkpoint from before R23 resumes as off and refuses it on."""
+    import numpy as np
+
+    from sold_agent import envs
+
+    thirds = {"seed_policy": "thirds", "seed_steps": 75, "oracle_bc_weight": 1.0, "scripted_every": 3}
+    with pytest.raises(ValueError, match=r"--oracle-advice \(R23\) relabels R17's imitation targets"):
+        train(run(tmp_path / "bad", None, autoencoder="state", oracle_advice=True, seed_policy="thirds"))
+    assert not (tmp_path / "bad").exists()
+    answers, real = [], envs.scripted_policy
+
+    def recording(env):
+        oracle = real(env)
+
+        class Recorded:
+            def reset(self) -> None:
+                oracle.reset()
+
+            def __call__(self, info):
+                answers.append(np.clip(np.asarray(oracle(info), np.float64), -1.0, 1.0).astype(np.float32))
+                return answers[-1]
+
+        return Recorded()
+
+    monkeypatch.setattr(envs, "scripted_policy", recording)
+    advised, plain = tmp_path / "advised", tmp_path / "plain"
+    train(run(advised, None, autoencoder="state", steps=150, actor_pretrain=20, oracle_advice=True, **thirds))
+    assert len(answers) == 150  # once a step, whoever acted
+    monkeypatch.setattr(envs, "scripted_policy", real)
+    train(run(plain, None, autoencoder="state", steps=150, actor_pretrain=20, **thirds))
+    assert json.loads((advised / "config.json").read_text())["loop"]["oracle_advice"] is True
+    replay = torch.load(advised / "checkpoints" / "latest.pt", weights_only=True)["replay"]["arrays"]
+    first, advice = replay["is_first"].numpy(), replay["advice"].numpy()
+    assert np.array_equal(advice[~first], np.stack(answers)) and not advice[first].any()
+    by_oracle = replay["oracle"].numpy()
+    assert by_oracle.any() and np.array_equal(advice[by_oracle], replay["action"].numpy()[by_oracle])
+    assert not np.allclose(advice[~first & ~by_oracle], replay["action"].numpy()[~first & ~by_oracle])
+    seeds = [e for e in records(advised, "episodes.jsonl") if e["env_steps"] <= 2 * 75]
+    assert seeds and seeds == [e for e in records(plain, "episodes.jsonl") if e["env_steps"] <= 2 * 75]
+    actors = [
+        torch.load(p / "checkpoints" / "latest.pt", weights_only=True)["agent"]["model"] for p in (advised, plain)
+    ]
+    assert any(not torch.equal(actors[0][k], actors[1][k]) for k in actors[0] if k.startswith("actor."))
+    split, flags = tmp_path / "split", {"actor_pretrain": 20, "oracle_advice": True, **thirds}
+    train(run(split, None, autoencoder="state", steps=100, **flags))
+    train(run(split, None, autoencoder="state", steps=150, resume=True, **flags))
+    assert records(split, "episodes.jsonl") == records(advised, "episodes.jsonl")
+    _a_checkpoint_without_resumes(tmp_path, "loop.oracle_advice", {"oracle_advice": True}, thirds)
+
+
 def test_r22_state_runs_render_no_frames_train_the_same_and_a_run_from_before_resumes_rendering(tmp_path, monkeypatch):
     """R22: a state run's envs are made with pixels=False (empty observations in the replay and run.json,
     no eval video) and it trains exactly as with frames: the same episodes, evaluations and metrics. A run

@@ -231,11 +231,13 @@ class SOLDAgent(nn.Module):
         metrics: dict[str, float],
         rewards: torch.Tensor | None = None,
         oracle: torch.Tensor | None = None,
+        advice: torch.Tensor | None = None,
     ) -> None:
         """Steps 5-7: imagination from the chosen starts (R3) with the world model and value models frozen,
         λ-returns, the actor loss, then the critic on the detached imagined states C−1 .. C+H−2. With R15 the
         actor loss adds the replay term on the window's own slots, actions and ``rewards`` (B, T); with R17
-        the imitation term on the steps whose ``oracle`` flag (B, T) is set."""
+        the imitation term on the steps whose ``oracle`` flag (B, T) is set, or with R23 on every step,
+        towards the oracle's ``advice`` (B, T, A)."""
         learn = self.preset.learn
         c, h = learn.context, learn.horizon
         context, context_actions = imagination_starts(slots, actions, c, learn.imagine_from, learn.imagine_starts)
@@ -283,7 +285,7 @@ class SOLDAgent(nn.Module):
         if learn.oracle_bc_weight > 0:  # R17: at frames 0 .. T − 2, the action leading to frame t + 1
             if oracle is None:
                 raise ValueError("oracle_bc_weight > 0 (R17) needs the window's oracle flags")
-            bc_loss, bc_metrics = self._imitation_loss(slots, actions, oracle)
+            bc_loss, bc_metrics = self._imitation_loss(slots, actions, oracle, advice)
             loss = loss + learn.oracle_bc_weight * bc_loss
             actor_metrics.update(bc_metrics)
         self._step("actor", loss, metrics, "actor")
@@ -312,12 +314,16 @@ class SOLDAgent(nn.Module):
         )
 
     def _imitation_loss(
-        self, slots: torch.Tensor, actions: torch.Tensor, oracle: torch.Tensor
+        self, slots: torch.Tensor, actions: torch.Tensor, oracle: torch.Tensor, advice: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, dict[str, float]]:
         """R17's loss on a replay window: slots (B, T, N, D), actions (B, T, A), oracle flags (B, T); the
-        actor's mean at frames 0 .. T − 2 against the recorded action leading to frame t + 1."""
+        actor's mean at frames 0 .. T − 2 against the recorded action leading to frame t + 1. R23: with the
+        oracle's ``advice`` (B, T, A) every step counts, against the oracle's answer at frame t instead."""
         means = replay_policy(self.actor, slots, 0, self.preset.learn.actor_window).mean  # (B, T − 1, A)
-        return oracle_bc_loss(means, actions[:, 1:], oracle[:, 1:], self.preset.learn.oracle_bc_moving_weight)
+        targets, mask = actions[:, 1:], oracle[:, 1:]
+        if advice is not None:  # entries 1 .. T − 1 are never a reset: a window lies inside one episode
+            targets, mask = advice[:, 1:], torch.ones_like(mask)
+        return oracle_bc_loss(means, targets, mask, self.preset.learn.oracle_bc_moving_weight)
 
     def pretrain_actor(self, window: Window, optimizer: torch.optim.Optimizer) -> float:
         """R18: one behaviour-cloning update of the actor alone on a replay window with oracle flags (B, T):
@@ -329,7 +335,8 @@ class SOLDAgent(nn.Module):
         slots, actions, oracle = (
             torch.as_tensor(array, device=self.device) for array in (window.slots, window.action, window.oracle)
         )
-        loss, _ = self._imitation_loss(slots, actions, oracle)
+        advice = None if window.advice is None else torch.as_tensor(window.advice, device=self.device)  # R23
+        loss, _ = self._imitation_loss(slots, actions, oracle, advice)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.clips["actor"])
@@ -358,7 +365,8 @@ class SOLDAgent(nn.Module):
         self.critic_target.update(self.critic)  # 4. EMA target critic, before imagination
         if self.updates >= learn.behavior_after:  # R4: behaviour learning once the world model is sane
             oracle = None if window.oracle is None else torch.as_tensor(window.oracle, device=self.device)
-            self._train_behavior(slots, actions, metrics, rewards, oracle)
+            advice = None if window.advice is None else torch.as_tensor(window.advice, device=self.device)
+            self._train_behavior(slots, actions, metrics, rewards, oracle, advice)
         self.updates += 1
         return metrics
 

@@ -353,6 +353,11 @@ class LoopConfig:
     # each window ends at an oracle step drawn uniformly and is actor_window + 1 entries long (seq_len
     # where actor_window is 0)
     actor_pretrain_windows: str = "replay"
+    # R23 (ours, off in every preset; privileged): the env's oracle is asked at every step what it would do
+    # there, whoever acts, and its answer is stored in the replay; R17's loss and R18's cloning then fit
+    # the actor's mean to that answer at every replayed step, the actor's own included: DAgger's
+    # relabelling (Ross et al., AISTATS 2011). Needs learn.oracle_bc_weight > 0 and an env with an oracle
+    oracle_advice: bool = False
     pretrain_episodes: int = 400  # random episodes for SAVi pre-training when train gets no --savi ...
     # ... unless this is > 0: then that many frames, as episodes of 26 frames (paper, appendix "SAVi
     # Pretraining": about a million frames; 1,000,000 / 26 -> 38,462 episodes, ~12 GB of pixels)

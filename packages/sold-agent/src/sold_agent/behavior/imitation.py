@@ -17,6 +17,16 @@ actions), so with W = 1 the loss is mostly about holding still, and the few step
 weigh little.
 
 R21 (ours, off in every preset): ``OracleWindows`` draws R18's cloning windows at the oracle's steps.
+
+R23 (ours, off in every preset; privileged): the loop asks the oracle at every step what it would do, whoever
+acts (``LoopConfig.oracle_advice``), and the replay keeps that answer. The loss is then R17's at every step,
+the actor's own, the random ones and the decoys' included, against the oracle's answer in place of the action
+taken: DAgger's relabelling (Ross, Gordon and Bagnell, AISTATS 2011). Why: a Reach-Distinct actor cloned on
+the oracle's own steps moves in the first 2-3 steps and then holds still wherever it is; 3-5 cm from the
+target its mean action is 0.05 long where the oracle's is 0.76, pointing away from it (cosine -0.3), since
+the oracle's episodes never leave the target once there (results/sold_state_r23_reach). A held-out step
+then fails the 5 cm success radius: 25 of its 30 failures in 100 episodes touched the target and drifted
+5-10 cm away.
 """
 
 from __future__ import annotations
@@ -78,6 +88,9 @@ class OracleWindows:
     3, 2, 1 for the last three steps). The run draws uniformly (draw_weight 1): offline, drawing the moving
     steps 10 times as often touched the target as often but stayed on it less (results/sold_state_r21_reach).
 
+    R23: where the replay holds the oracle's answers, every step (entries 1.. of every episode) is a
+    candidate, its answer deciding whether it moves.
+
     The candidates are read once, at construction: build it on the replay that is then sampled (R18's
     cloning runs at one training point, on a replay that does not change meanwhile)."""
 
@@ -89,17 +102,20 @@ class OracleWindows:
         if "oracle" not in replay.arrays:
             raise ValueError("OracleWindows needs a replay with oracle flags (R17)")
         self.replay, self.length = replay, length
+        advised = "advice" in replay.arrays  # R23: every step is labelled
+        targets = replay.arrays["advice" if advised else "action"]
         rows, weights = [], []
         for start, n in replay.episodes:
             if n < length:
                 continue
             index = (start + np.arange(n)) % replay.capacity
-            steps = np.flatnonzero(replay.arrays["oracle"][index[1:]]) + 1  # entry 0 is the reset, never acted
+            # entry 0 is the reset, never acted
+            steps = np.arange(1, n) if advised else np.flatnonzero(replay.arrays["oracle"][index[1:]]) + 1
             if steps.size == 0:
                 continue
             first = np.clip(steps - (length - 1), 0, n - length)  # the window ends at the step, or starts at 0
             rows.append(index[first[:, None] + np.arange(length)])
-            moving = np.linalg.norm(replay.arrays["action"][index[steps], :3], axis=1) >= MOVING
+            moving = np.linalg.norm(targets[index[steps], :3], axis=1) >= MOVING
             weights.append(np.where(moving, draw_weight, 1.0))
         if not rows:
             raise ValueError(f"the replay holds no oracle step in an episode of >= {length} entries")

@@ -27,6 +27,7 @@ class Window:
     is_last: np.ndarray
     slots: np.ndarray | None = None  # float32 (B, T, N, D): the slots seen while acting (slot cache, R2)
     oracle: np.ndarray | None = None  # bool (B, T): the step's action was the env's oracle's (R17)
+    advice: np.ndarray | None = None  # float32 (B, T, A): the oracle's action for the step's state (R23)
 
 
 class ReplayBuffer:
@@ -40,16 +41,21 @@ class ReplayBuffer:
         directory: Path | None = None,
         slot_shape: tuple[int, int] | None = None,
         oracle_flags: bool = False,
+        advice: bool = False,
     ) -> None:
         """With ``directory`` the observations live in a disk-backed memmap (``obs.npy``) instead of RAM:
         12,288 B per 64×64 step, 15.4 GB at the paper's capacity. Checkpoints still copy the occupied steps.
         With ``slot_shape`` (N, D) every step also stores its slots (the slot cache, R2); with
-        ``oracle_flags`` whether its action was the env's oracle's (R17)."""
+        ``oracle_flags`` whether its action was the env's oracle's (R17); with ``advice`` the action the oracle
+        would have taken there, whoever acted (R23; zeros at a reset)."""
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
         self.capacity = capacity
         self.fields = (
-            self.FIELDS + (("slots",) if slot_shape is not None else ()) + (("oracle",) if oracle_flags else ())
+            self.FIELDS
+            + (("slots",) if slot_shape is not None else ())
+            + (("oracle",) if oracle_flags else ())
+            + (("advice",) if advice else ())
         )
         if directory is not None:
             Path(directory).mkdir(parents=True, exist_ok=True)
@@ -69,6 +75,8 @@ class ReplayBuffer:
             self.arrays["slots"] = np.zeros((capacity, *slot_shape), np.float32)
         if oracle_flags:
             self.arrays["oracle"] = np.zeros(capacity, bool)
+        if advice:
+            self.arrays["advice"] = np.zeros((capacity, action_dim), np.float32)
         self.episodes: deque[tuple[int, int]] = deque()  # (start index in the ring, length), oldest first
         self.next = 0  # where the next episode starts
         self.size = 0  # steps held by complete episodes
@@ -83,14 +91,17 @@ class ReplayBuffer:
         is_last: bool,
         slots: np.ndarray | None = None,
         oracle: bool | None = None,
+        advice: np.ndarray | None = None,
     ) -> None:
         """One step (agent.md §1): at is_first the action and reward are the unused zeros of the reset step.
         ``slots`` (N, D) is required exactly when the buffer stores slots, ``oracle`` exactly when it stores
-        the oracle flags."""
+        the oracle flags, ``advice`` (A,) exactly when it stores the oracle's answers."""
         if (slots is None) == ("slots" in self.arrays):
             raise ValueError("slots must be given exactly when the buffer was made with slot_shape")
         if (oracle is None) == ("oracle" in self.arrays):
             raise ValueError("oracle must be given exactly when the buffer was made with oracle_flags")
+        if (advice is None) == ("advice" in self.arrays):
+            raise ValueError("advice must be given exactly when the buffer was made with advice")
         if is_first and self.pending:
             raise ValueError("a new episode started before the previous one ended (is_last was never set)")
         if not is_first and not self.pending:
@@ -100,6 +111,8 @@ class ReplayBuffer:
             step["slots"] = slots
         if oracle is not None:
             step["oracle"] = bool(oracle)
+        if advice is not None:
+            step["advice"] = advice
         self.pending.append(step)
         if is_last:
             self._store(self.pending)

@@ -177,6 +177,7 @@ LEGACY_DEFAULTS = {
     "learn.oracle_bc_moving_weight": 1.0,  # train runs: every oracle step weighed alike before R19
     "loop.actor_pretrain_windows": "replay",  # train runs: R18's windows came from the whole replay before R21
     "loop.seed_decoys": 0,  # train runs: no decoy seed episodes before R20
+    "loop.oracle_advice": False,  # train runs: the oracle was asked only where it acted before R23
 }
 
 

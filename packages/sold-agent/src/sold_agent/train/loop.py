@@ -212,8 +212,8 @@ def _weight(flag: str, value: float) -> float:
 def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
     """The preset with --seed-policy and --seed-steps (R12), --seed-decoys (R20), --scripted-every (R13),
     --handoff-every (R16), --actor-gradient (R14), --replay-actor-weight (R15), --oracle-bc-weight (R17),
-    --oracle-bc-moving-weight (R19), --actor-pretrain (R18), --actor-pretrain-windows (R21), --entropy-weight
-    and --num-slots (S6) applied where given, checked."""
+    --oracle-bc-moving-weight (R19), --actor-pretrain (R18), --actor-pretrain-windows (R21), --oracle-advice
+    (R23), --entropy-weight and --num-slots (S6) applied where given, checked."""
     import dataclasses
 
     from sold_agent.config import ACTOR_GRADIENTS, ACTOR_PRETRAIN_WINDOWS
@@ -272,6 +272,10 @@ def _with_run_flags(chosen: Any, run: TrainRun) -> Any:
         loop = dataclasses.replace(loop, actor_pretrain_windows=windows)
         if not loop.actor_pretrain_updates:
             raise ValueError("--actor-pretrain-windows (R21) draws R18's cloning windows: it needs --actor-pretrain")
+    if run.oracle_advice is not None:
+        loop = dataclasses.replace(loop, oracle_advice=bool(run.oracle_advice))
+    if loop.oracle_advice and not learn.oracle_bc_weight > 0:
+        raise ValueError("--oracle-advice (R23) relabels R17's imitation targets: it needs --oracle-bc-weight")
     if loop.actor_pretrain_updates and not (learn.oracle_bc_weight > 0 and loop.seed_policy != "random"):
         raise ValueError(
             "--actor-pretrain (R18) clones the oracle's seed steps: it needs --oracle-bc-weight (R17) and "
@@ -406,6 +410,7 @@ class OnlineLoop:
             directory=out / "replay" if run.replay_on_disk else None,
             slot_shape=slot_shape,
             oracle_flags=chosen.learn.oracle_bc_weight > 0,  # R17 imitates the steps the oracle played
+            advice=self.loop.oracle_advice,  # R23: what the oracle would have done at every step
         )
         self.rng = np.random.default_rng(run.seed)
         self.generator = torch.Generator().manual_seed(run.seed)
@@ -488,11 +493,11 @@ class OnlineLoop:
             # R20: a scene with no other object than the target has no decoy; the episode plays random actions
             if kind == "decoy" and not self.decoy.reset(info, self.rng):
                 self.seed_kind = "random"
-        if self.oracle is not None and role != "actor":
+        if self.oracle is not None and (role != "actor" or self.loop.oracle_advice):  # R23 asks it every step
             self.oracle.reset()
         self.episode = self.agent.observe(EpisodeState(), obs, True, info)
         zeros = np.zeros(self.replay.arrays["action"].shape[1], np.float32)
-        self.replay.add(obs, zeros, 0.0, True, False, **_cached(self.agent, self.episode), **self._flag(False))
+        self.replay.add(obs, zeros, 0.0, True, False, **_cached(self.agent, self.episode), **self._flag(False, zeros))
 
     def collect(self) -> None:
         """One agent step: during the seed steps a random action (or, with R12, the oracle's in scripted and
@@ -503,6 +508,15 @@ class OnlineLoop:
         if kind is None and self.handoff_left > 0:  # R16: the oracle's first steps of a hand-off episode
             kind, self.handoff_left = "scripted", self.handoff_left - 1
         by_oracle = False  # R17: whether the step's action is exactly the oracle's (scripted, not mixed)
+        oracle, advice = self.oracle, None
+        if self.loop.oracle_advice:  # R23: ask the oracle once, whoever acts; its episodes use the same answer
+            answer = np.asarray(self.oracle(self.info), np.float64)
+            space = self.env.action_space
+            advice = np.clip(answer, space.low, space.high).astype(np.float32)
+
+            def oracle(_: dict[str, Any]) -> np.ndarray:
+                return answer
+
         if kind is None:
             action = self.agent.act(self.episode, "train")
         else:
@@ -510,8 +524,8 @@ class OnlineLoop:
             action = None
             if kind == "decoy":  # R20: the oracle sent to a decoy; never flagged, so never cloned
                 action = np.clip(self.decoy(self.info), space.low, space.high).astype(np.float32)
-            elif self.oracle is not None:  # the oracle's action in scripted and mixed episodes
-                action = scripted_action(kind, self.oracle, self.info, self.rng, space.low, space.high)
+            elif oracle is not None:  # the oracle's action in scripted and mixed episodes
+                action = scripted_action(kind, oracle, self.info, self.rng, space.low, space.high)
                 by_oracle = kind == "scripted" and action is not None
             if action is None:
                 action = self.rng.uniform(space.low, space.high).astype(np.float32)
@@ -523,13 +537,18 @@ class OnlineLoop:
         if self.agent.uses_slot_cache or not self.need_reset:  # the cache needs the last frame's slots too
             self.episode = self.agent.observe(self.episode, obs, False, info)
         cached = _cached(self.agent, self.episode)
-        self.replay.add(obs, action, float(reward), False, self.need_reset, **cached, **self._flag(by_oracle))
+        flags = self._flag(by_oracle, advice)
+        self.replay.add(obs, action, float(reward), False, self.need_reset, **cached, **flags)
         if self.need_reset:
             self.last_return = self.recorder.last_record.return_
 
-    def _flag(self, by_oracle: bool) -> dict[str, bool]:
-        """The replay's oracle flag for a step (R17), where the buffer keeps them."""
-        return {"oracle": by_oracle} if "oracle" in self.replay.arrays else {}
+    def _flag(self, by_oracle: bool, advice: np.ndarray | None = None) -> dict[str, Any]:
+        """The replay's oracle flag for a step (R17) and the oracle's answer there (R23, zeros at a reset),
+        where the buffer keeps them."""
+        flags: dict[str, Any] = {"oracle": by_oracle} if "oracle" in self.replay.arrays else {}
+        if "advice" in self.replay.arrays:
+            flags["advice"] = advice
+        return flags
 
     def _update_due(self) -> bool:
         return (

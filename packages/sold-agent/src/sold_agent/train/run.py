@@ -87,6 +87,10 @@ class TrainRun:
     """R21: where R18's cloning windows come from (default: the preset's, 'replay' = uniformly from the
     replay); 'oracle' draws windows that end at an oracle step drawn uniformly, the actor's window + 1
     entries long (the training window where the actor sees all of it); needs --actor-pretrain (a deviation)"""
+    oracle_advice: bool | None = None
+    """R23: the env's oracle is asked at every step what it would do, whoever acts, and R17's loss and R18's
+    cloning fit the actor to that answer at every replayed step (default: the preset's, False = only where the
+    oracle acted); needs --oracle-bc-weight (a deviation: DAgger's relabelling, privileged as R17 is)"""
     entropy_weight: float | None = None
     """the actor's entropy weight η (default: the preset's, 3e-4 as the reference code)"""
     num_slots: int | None = None
