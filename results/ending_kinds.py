@@ -15,21 +15,28 @@ gripper's distance to each sphere at every step (success: within 5 cm of the tar
 
 A ``left_*`` episode is a failure to hold, a ``never_*`` one a failure to choose or to reach. Writes one JSON
 with the share of each kind and, per episode, the kind, the first step on the target, the last, and the final
-distances to the target and to the nearest other sphere (cm).
+distances to the target and to the nearest other sphere (cm). ``actions_by_distance`` compares, from step
+``AFTER`` on (once the oracle has arrived), the actor's mean action with the env's oracle's at the same state,
+binned by the gripper's distance to the target: their mean lengths (xyz) and their mean cosine. An actor
+that corrects its drift moves towards the target as the oracle would.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
 import numpy as np
 
 from results.state_run import load_state_run
+from sold_agent import envs
 from sold_agent.agent import EpisodeState
 
 NEAR_CM, DRIFT_CM = 5.0, 10.0  # the success radius (sold-envs rewards.is_success), and twice it
+AFTER = 3  # the Reach oracle reaches its sphere within its first 2-3 steps
+BINS_CM = (0.0, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 1e9)
 KINDS = ("success", "left_to_decoy", "left_drifted", "left_away", "never_decoy", "never_near", "never_away")
 
 
@@ -46,13 +53,19 @@ def classify(target_cm: np.ndarray, decoy_cm: np.ndarray) -> str:
     return f"{prefix}_away"
 
 
-def play(agent, env, seed: int) -> dict[str, object]:
-    """One episode of the actor's mean action -> its kind and the distances that gave it."""
+def play(agent, env, oracle, seed: int, steps: list) -> dict[str, object]:
+    """One episode of the actor's mean action -> its kind and the distances that gave it; appends
+    (step, distance to the target in cm, the actor's action, the oracle's) at every step to ``steps``."""
     obs, info = env.reset(seed=seed)
+    oracle.reset()
     state = agent.observe(EpisodeState(), obs, True, info)
     target_cm, decoy_cm, done = [], [], False
     while not done:
-        obs, _, terminated, truncated, info = env.step(agent.act(state, "eval"))
+        action = agent.act(state, "eval")
+        advice = np.clip(np.asarray(oracle(info), np.float64), env.action_space.low, env.action_space.high)
+        gap = 100.0 * float(np.linalg.norm(np.asarray(info["object_pos"][0]) - info["grip_pos"]))
+        steps.append((len(target_cm), gap, np.asarray(action[:3], np.float64), advice[:3]))
+        obs, _, terminated, truncated, info = env.step(action)
         state = agent.observe(state, obs, False, info)
         gaps = 100.0 * np.linalg.norm(np.asarray(info["object_pos"]) - info["grip_pos"], axis=-1)  # (n,)
         target_cm.append(float(gaps[0]))  # the target is object 0
@@ -72,6 +85,29 @@ def play(agent, env, seed: int) -> dict[str, object]:
     }
 
 
+def actions_by_distance(steps: list) -> list[dict[str, float]]:
+    """The actor's and the oracle's actions (xyz) from step AFTER on, binned by distance to the target."""
+    rows = []
+    for low, high in itertools.pairwise(BINS_CM):
+        chosen = [s for s in steps if s[0] >= AFTER and low <= s[1] < high]
+        if not chosen:
+            continue
+        actor, oracle = (np.stack([s[k] for s in chosen]) for k in (2, 3))  # (n, 3) each
+        lengths = np.linalg.norm(actor, axis=1), np.linalg.norm(oracle, axis=1)
+        cosine = (actor * oracle).sum(1) / np.maximum(lengths[0] * lengths[1], 1e-9)
+        rows.append(
+            {
+                "from_cm": low,
+                "to_cm": high if high < 1e9 else None,
+                "steps": len(chosen),
+                "actor_length": round(float(lengths[0].mean()), 3),
+                "oracle_length": round(float(lengths[1].mean()), 3),
+                "cosine": round(float(cosine.mean()), 3),
+            }
+        )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
@@ -87,7 +123,8 @@ def main() -> None:
     try:
         if not config["env"].startswith("SOLD/Reach"):
             raise SystemExit(f"{args.run} is on {config['env']}, not a Reach task")
-        episodes = [play(agent, env, args.seed + e) for e in range(args.episodes)]
+        oracle, steps = envs.scripted_policy(env), []
+        episodes = [play(agent, env, oracle, args.seed + e, steps) for e in range(args.episodes)]
     finally:
         env.close()
     kinds = [e["kind"] for e in episodes]
@@ -98,11 +135,14 @@ def main() -> None:
         "seed": args.seed,
         "episodes": args.episodes,
         "share": {k: kinds.count(k) / args.episodes for k in KINDS},
+        "actions_by_distance": actions_by_distance(steps),
         "per_episode": episodes,
     }
     path = args.out or args.run / "ending_kinds.json"
     path.write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out["share"]))
+    for row in out["actions_by_distance"]:
+        print(json.dumps(row))
 
 
 if __name__ == "__main__":

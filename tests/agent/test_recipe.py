@@ -346,6 +346,25 @@ def test_r23_advice_labels_every_step_for_the_windows_and_the_imitation_loss_by_
         flagged, _ = agent._imitation_loss(slots, actions, oracle)  # without: only the flagged step, R17
         torch.testing.assert_close(flagged, ((means[0, 0] - actions[0, 1]) ** 2).sum())
 
+    # a training update hands the window's answers to the loss (R17 inside behaviour learning)
+    seen = []
+    agent._imitation_loss = lambda *args: (seen.append(args[3]), (torch.zeros(()), {}))[1]
+    learn = dataclasses.replace(agent.preset.learn, oracle_bc_weight=1.0, behavior_after=0)
+    agent.preset = dataclasses.replace(agent.preset, learn=learn)
+    b, t = 2, learn.context + learn.horizon
+    window = Window(
+        obs=np.zeros((b, t, 1, 1, 3), np.uint8),
+        action=np.zeros((b, t, 4), np.float32),
+        reward=np.zeros((b, t), np.float32),
+        is_first=np.eye(1, t, dtype=bool).repeat(b, 0),
+        is_last=np.zeros((b, t), bool),
+        slots=np.random.default_rng(0).normal(size=(b, t, 3, FEATURES)).astype(np.float32),
+        oracle=np.zeros((b, t), bool),
+        advice=np.full((b, t, 4), 0.25, np.float32),
+    )
+    agent.train_step(window)
+    assert len(seen) == 1 and torch.equal(seen[0], torch.as_tensor(window.advice))
+
 
 def test_replay_policy_sees_what_acting_shows_at_every_frame():
     """behavior.actor.replay_policy from frame 0: with an R6 window, each frame's distribution is the actor's
