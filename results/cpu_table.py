@@ -14,8 +14,8 @@ whose configs differ, labelled by ``results.collect.label_variants``) share its 
 their labels, and a cell of a run with R12's scripted seed episodes is marked ``†``, one with R13's oracle episodes
 after the seeds ``‡``, one whose actor imitated replayed actions (R15) ``§``, one with R16's hand-off episodes
 (the oracle first, then the actor) ``¶``, one whose actor's mean regressed onto the oracle's recorded actions
-(R17) ``‖``. Never paper-scale: the caption
-says so and names the preset, steps, wall time and hardware of every run.
+(R17) ``‖``, one whose actor imitated the oracle's answer at every replayed step (R23) ``∆``. Never
+paper-scale: the caption says so and names the preset, steps, wall time and hardware of every run.
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ ORACLE_EPISODES = "‡"  # a run whose training episodes after the seeds mixed i
 REPLAY_IMITATION = "§"  # a run whose actor also imitated replayed actions that beat its value (sold-agent's R15)
 HANDOFF = "¶"  # a run whose actor took over episodes that the oracle had started (sold-agent's R16)
 ORACLE_IMITATION = "‖"  # a run whose actor also imitated the oracle's recorded actions (sold-agent's R17)
+ORACLE_ADVICE = "∆"  # a run whose actor imitated the oracle's answer at every replayed step (sold-agent's R23)
 
 
 def scripted_seeds(run: Run) -> bool:
@@ -84,6 +85,13 @@ def oracle_imitation(run: Run) -> bool:
     return float(learn.get("oracle_bc_weight", 0.0) or 0.0) > 0
 
 
+def oracle_advice(run: Run) -> bool:
+    """R23: whether the oracle was asked at every step and the actor imitated its answers everywhere
+    (``loop.oracle_advice``; runs from before R23 record none and asked it only where it acted)."""
+    loop = (run.info.config or {}).get("loop") or {}
+    return bool(loop.get("oracle_advice", False))
+
+
 @dataclass
 class Score:
     """One run's entry: where it is, what it scored and what produced it."""
@@ -102,6 +110,7 @@ class Score:
         marks += REPLAY_IMITATION if replay_imitation(self.run) else ""
         marks += HANDOFF if handoff_every(self.run) else ""
         marks += ORACLE_IMITATION if oracle_imitation(self.run) else ""
+        marks += ORACLE_ADVICE if oracle_advice(self.run) else ""
         return f"{self.success:.0f}" + marks
 
 
@@ -261,6 +270,9 @@ def render(runs: list[Run], tasks: dict[str, str], out: Path) -> str:
         f"{ORACLE_IMITATION}: the actor's mean action was also pulled towards the oracle's recorded actions at "
         "the replayed steps the oracle played (sold-agent's R17, behaviour cloning from the oracle: a deviation "
         "from the paper, and not learning from the reward alone). "
+        f"{ORACLE_ADVICE}: the oracle was asked at every step what it would do there, whoever acted, and the "
+        "actor's mean was pulled towards that answer at every replayed step, its own included (sold-agent's "
+        "R23, DAgger's relabelling: privileged, as the oracle reads the scene's true state). "
         "Several runs in one cell are in the order of the runs below.",
         "",
         "| Task | " + " | ".join(f"`{m}`" for m in methods) + " |",

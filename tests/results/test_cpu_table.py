@@ -44,6 +44,8 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     _evaluate(make_run(runs, "sold-state", push, 3, 10.0, budget=30_000, every=10_000, config=r16), 44)
     r17 = {**r16, "learn": {"oracle_bc_weight": 1.0}}  # and the actor imitating the oracle's steps
     _evaluate(make_run(runs, "sold-state", push, 4, 10.0, budget=30_000, every=10_000, config=r17), 57)
+    r23 = {**r17, "loop": {**r17["loop"], "oracle_advice": True}}  # and the oracle's answers at every step
+    _evaluate(make_run(runs, "sold-state", push, 5, 10.0, budget=30_000, every=10_000, config=r23), 66)
     out = tmp_path / "table"
     assert main([str(runs), "--out", str(out)]) == 0
     markdown = out.with_suffix(".md").read_text()
@@ -52,7 +54,7 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     assert header == "| Task | `random` | `sold-state` | `scripted-oracle` | `dreamerv3` |"
     rows = {line.split(" | ")[0][2:]: line for line in markdown.splitlines() if line.startswith("| ")}
     assert rows["Reach-Specific"] == "| Reach-Specific | 1 | 73 | 100 | 2 |"
-    assert rows["Push-Specific"] == "| Push-Specific | – | 20* / 12†‡ / 31†‡§ / 44†‡¶ / 57†‡¶‖ | – | – |"
+    assert rows["Push-Specific"] == "| Push-Specific | – | 20* / 12†‡ / 31†‡§ / 44†‡¶ / 57†‡¶‖ / 66†‡¶‖∆ | – | – |"
     assert rows["Reach-Distinct"] == "| Reach-Distinct | – | 30* | – | – |"
     assert rows["Reach-Distinct-Groups"] == "| Reach-Distinct-Groups | – | 61† | – | – |"
     assert "†: the run's seed episodes mixed in the scripted oracle" in markdown
@@ -60,6 +62,7 @@ def test_cells_come_from_the_100_episode_evaluation_or_are_marked(tmp_path, caps
     assert "§: the actor also imitated replayed actions" in markdown
     assert "¶: every Nth of the training episodes after the seeds that the actor would have played" in markdown
     assert "‖: the actor's mean action was also pulled towards the oracle's recorded actions" in markdown
+    assert "∆: the oracle was asked at every step what it would do there" in markdown
     table = list(csv.DictReader(open(out.with_suffix(".csv"))))
     evaluated_row = next(r for r in table if r["method"] == "sold-state" and r["env_id"] == reach)
     assert evaluated_row["episodes"] == "100" and evaluated_row["from_evaluate"] == "True"
