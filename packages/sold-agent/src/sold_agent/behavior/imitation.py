@@ -24,9 +24,9 @@ the actor's own, the random ones and the decoys' included, against the oracle's 
 taken: DAgger's relabelling (Ross, Gordon and Bagnell, AISTATS 2011). Why: a Reach-Distinct actor cloned on
 the oracle's own steps moves in the first 2-3 steps and then holds still wherever it is; 3-5 cm from the
 target its mean action is 0.05 long where the oracle's is 0.76, pointing away from it (cosine -0.3), since
-the oracle's episodes never leave the target once there (results/sold_state_r23_reach). A held-out step
-then fails the 5 cm success radius: 25 of its 30 failures in 100 episodes touched the target and drifted
-5-10 cm away.
+the oracle's episodes never leave the target once there (results/sold_state_r23_reach). Where its first
+moves land a few cm off, it stays there: 25 of its 30 failures in 100 episodes touched the target and then
+drifted 5-10 cm away, outside the 5 cm success radius.
 """
 
 from __future__ import annotations
