@@ -37,7 +37,9 @@ from sold_agent.agent import EpisodeState
 NEAR_CM, DRIFT_CM = 5.0, 10.0  # the success radius (sold-envs rewards.is_success), and twice it
 AFTER = 3  # the Reach oracle reaches its sphere within its first 2-3 steps
 BINS_CM = (0.0, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 1e9)
-KINDS = ("success", "left_to_decoy", "left_drifted", "left_away", "never_decoy", "never_near", "never_away")
+# a failure's kind by whether it touched the target, then by where it ended: a decoy, near the target, further
+ENDINGS = {True: ("left_to_decoy", "left_drifted", "left_away"), False: ("never_decoy", "never_near", "never_away")}
+KINDS = ("success", *ENDINGS[True], *ENDINGS[False])
 
 
 def classify(target_cm: np.ndarray, decoy_cm: np.ndarray) -> str:
@@ -45,12 +47,8 @@ def classify(target_cm: np.ndarray, decoy_cm: np.ndarray) -> str:
     sphere (inf where there is none) at each step after reset."""
     if target_cm[-1] < NEAR_CM:
         return "success"
-    prefix = "left" if (target_cm < NEAR_CM).any() else "never"
-    if decoy_cm[-1] < NEAR_CM:
-        return f"{prefix}_to_decoy" if prefix == "left" else "never_decoy"
-    if target_cm[-1] < DRIFT_CM:
-        return f"{prefix}_drifted" if prefix == "left" else "never_near"
-    return f"{prefix}_away"
+    ending = 0 if decoy_cm[-1] < NEAR_CM else 1 if target_cm[-1] < DRIFT_CM else 2
+    return ENDINGS[bool((target_cm < NEAR_CM).any())][ending]
 
 
 def play(agent, env, oracle, seed: int, steps: list) -> dict[str, object]:

@@ -952,6 +952,39 @@ def test_imagined_vs_real_scores_the_actor_s_side_on_the_same_frames_as_the_reco
     assert scores["share_fooled"] == 0.0
 
 
+def test_ending_kinds_classify_and_compare_actions_by_hand():
+    """results/ending_kinds.py: each of the seven kinds from distances made by hand (a decoy's ending before
+    the drift, 5 and 10 cm as the edges), and the action table's lengths, cosines, bins and first step."""
+    from results.ending_kinds import AFTER, KINDS, actions_by_distance, classify
+
+    inf = float("inf")
+    cases = {
+        "success": ([9.0, 4.9], [inf, inf]),
+        "left_to_decoy": ([4.0, 6.0], [8.0, 4.0]),
+        "left_drifted": ([4.0, 5.0], [8.0, 9.0]),
+        "left_away": ([4.0, 10.0], [8.0, 9.0]),
+        "never_decoy": ([9.0, 12.0], [8.0, 2.0]),
+        "never_near": ([9.0, 9.9], [8.0, 9.0]),
+        "never_away": ([9.0, 30.0], [8.0, 9.0]),
+    }
+    assert sorted(cases) == sorted(KINDS)
+    for kind, (target, decoy) in cases.items():
+        assert classify(np.array(target), np.array(decoy)) == kind, kind
+    x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    steps = [
+        (AFTER - 1, 0.5, x, -x),  # before AFTER: left out
+        (AFTER, 0.5, 0.1 * x, x),  # 0-1 cm: cosine 1
+        (AFTER + 1, 0.7, 0.3 * x, -x),  # 0-1 cm: cosine -1
+        (AFTER, 4.0, 0.2 * y, 0.6 * x),  # 3-5 cm: cosine 0
+        (AFTER, 50.0, y, y),  # the open last bin
+    ]
+    rows = actions_by_distance(steps)
+    assert [(r["from_cm"], r["to_cm"], r["steps"]) for r in rows] == [(0.0, 1.0, 2), (3.0, 5.0, 1), (10.0, None, 1)]
+    assert (rows[0]["actor_length"], rows[0]["oracle_length"], rows[0]["cosine"]) == (0.2, 1.0, 0.0)
+    assert (rows[1]["actor_length"], rows[1]["oracle_length"], rows[1]["cosine"]) == (0.2, 0.6, 0.0)
+    assert rows[2]["cosine"] == 1.0
+
+
 def test_handoff_eval_prefixes_by_hand():
     """results/handoff_eval.py: an episode whose prefix covers it all is the oracle's, whoever takes over;
     prefix 0 with random actions is a random episode, the same for the same seed; scores are shares."""
