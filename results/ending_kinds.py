@@ -1,8 +1,8 @@
-"""Where does a sold-state Reach actor end when it fails? Its own episodes, classified (issue 19).
+"""Where does a sold or sold-state Reach actor end when it fails? Its own episodes, classified (issues 18, 19).
 
     python -m results.ending_kinds RUN --episodes 100 [--seed 8800000] [--out RUN/ending_kinds.json]
 
-Needs the agent's venv (torch) and a `sold-agent train --autoencoder state` run of a Reach task. Plays the
+Needs the agent's venv (torch) and a `sold-agent train` run of a Reach task, on state or SAVi slots. Plays the
 run's actor (its mean action, as ``sold-agent evaluate`` does) from ``reset(seed=seed + e)``; the default seeds
 are disjoint from training and from the evaluation seeds 123-222. Every episode gets one kind, from the
 gripper's distance to each sphere at every step (success: within 5 cm of the target at the last step):
@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from results.state_run import load_state_run
+from results.state_run import load_played_run
 from sold_agent import envs
 from sold_agent.agent import EpisodeState
 
@@ -117,7 +117,7 @@ def main() -> None:
         raise SystemExit("--episodes must be >= 1")
     if args.seed <= 222 and args.seed + args.episodes > 123:
         raise SystemExit("--seed overlaps the evaluation seeds 123-222")
-    agent, config, env = load_state_run(args.run)
+    agent, config, env = load_played_run(args.run)
     try:
         if not config["env"].startswith("SOLD/Reach"):
             raise SystemExit(f"{args.run} is on {config['env']}, not a Reach task")

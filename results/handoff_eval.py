@@ -1,8 +1,8 @@
-"""How well does a sold-state actor finish what the oracle started? Hand-off episodes in eval mode (issue 19).
+"""How well does a sold(-state) actor finish what the oracle started? Hand-off episodes in eval mode (issue 19).
 
     python -m results.handoff_eval RUN [RUN ...] --prefixes 0 10 20 25 --episodes 20 --out handoff.json
 
-Needs the agent's venv (torch) and `sold-agent train --autoencoder state` runs of one task (their
+Needs the agent's venv (torch) and `sold-agent train` runs of one task, on any slots (their
 checkpoints/latest.pt). Each episode starts with the env's scripted oracle for ``prefix`` steps and is then
 played by the run's actor (its mean action, as ``sold-agent evaluate`` does); the same seeds for every run and
 prefix (``--seed`` on, default 8,600,000: disjoint from training and from the evaluation seeds 123-222). Two
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from results.state_run import load_state_run
+from results.state_run import load_played_run
 from sold_agent import envs
 from sold_agent.agent import EpisodeState
 
@@ -80,7 +80,7 @@ def main() -> None:
         raise SystemExit("--episodes must be >= 1 and every prefix >= 0")
     rows, env_id = [], None
     for run in args.runs:
-        agent, config, env = load_state_run(run)
+        agent, config, env = load_played_run(run)
         try:
             if env_id is not None and config["env"] != env_id:
                 raise SystemExit(f"{run} is on {config['env']}, the others on {env_id}")

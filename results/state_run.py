@@ -1,6 +1,9 @@
-"""Load a ``sold-agent train --autoencoder state`` run for the results modules that play it (issue 19).
+"""Load a ``sold-agent train`` run for the results modules that play it (issues 18 and 19).
 
-For modules run with ``python -m results.<name>`` (``actor_variance``, ``handoff_eval``); the scripts run as
+``load_state_run`` takes state-slot runs only (``actor_variance``, ``bc_offline``, ``decoy_reward`` read the
+state slots); ``load_played_run`` takes any run and gives it an env that renders where its agent reads frames
+(``ending_kinds``, ``handoff_eval``, which only play the actor). For modules run with
+``python -m results.<name>``; the scripts run as
 files (``state_diagnosis.py``, ``actor_attention.py``) cannot import the ``results`` package and keep their
 own few lines.
 """
@@ -22,5 +25,16 @@ def load_state_run(run: Path) -> tuple[Any, dict[str, Any], Any]:
     if config["learn"]["autoencoder"] != "state":
         raise SystemExit(f"{run} is not a state-slot run (--autoencoder state)")
     env = envs.make_env(config["env"], pixels=False)  # R22: the state agent reads info, never the frames
+    agent.attach_env(env)
+    return agent, config, env
+
+
+def load_played_run(run: Path) -> tuple[Any, dict[str, Any], Any]:
+    """-> (the agent of RUN's checkpoints/latest.pt, its config, a new env of its task with the agent attached)
+    for a run on any slots: the env renders frames unless the agent is on state slots (R22). The caller closes
+    the env."""
+    agent, config = load_agent(run)
+    state = config["learn"]["autoencoder"] == "state"
+    env = envs.make_env(config["env"], **({"pixels": False} if state else {}))
     agent.attach_env(env)
     return agent, config, env

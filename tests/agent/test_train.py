@@ -1064,7 +1064,9 @@ def test_bc_scaling_clones_fresh_actors_on_the_oracles_episodes_by_count(tmp_pat
 
 
 def test_load_state_run_attaches_the_env_and_refuses_runs_on_other_slots(tmp_path, monkeypatch):
-    """results/state_run.py, which actor_variance and handoff_eval load their runs with."""
+    """results/state_run.py: load_state_run (actor_variance, bc_offline, decoy_reward) takes state runs only;
+    load_played_run (ending_kinds, handoff_eval) gives a state run an env without frames and a SAVi run one
+    with them."""
     import results.state_run as state_run
 
     out = tmp_path / "state"
@@ -1075,10 +1077,21 @@ def test_load_state_run_attaches_the_env_and_refuses_runs_on_other_slots(tmp_pat
         assert env.spec.id == ENV and env.observation_space.shape == (0,)  # R22: no frames
     finally:
         env.close()
+    _, _, played = state_run.load_played_run(out)  # ending_kinds' and handoff_eval's loader
+    try:
+        assert played.observation_space.shape == (0,)
+    finally:
+        played.close()
     savi_config = {**config, "learn": {**config["learn"], "autoencoder": "savi"}}
     monkeypatch.setattr(state_run, "load_agent", lambda path: (agent, savi_config))
     with pytest.raises(SystemExit, match="is not a state-slot run"):
         state_run.load_state_run(out)
+    _, _, played = state_run.load_played_run(out)  # a SAVi run plays on frames
+    try:
+        obs, _ = played.reset(seed=0)
+        assert obs.shape == played.observation_space.shape == (64, 64, 3) and obs.std() > 0
+    finally:
+        played.close()
 
 
 def _a_checkpoint_without_resumes(tmp_path, entry: str, changed: dict, base: dict | None = None) -> None:
