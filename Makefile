@@ -45,9 +45,10 @@ TABLE_RUNS = results/bounds results/sold_cpu_recipe/sold results/sold_cpu_recipe
 	results/sold_state_r18_w10 results/sold_state_r18_reach results/sold_state_r18_clone results/sold_state_r19_reach \
 	results/sold_state_r19_d640 results/sold_state_r20_reach results/sold_state_r19_groups results/sold_state_r21_reach \
 	results/sold_state_r23_reach results/sold_state_r23_push results/sold_state_r23_groups_bc20k
-# Runs the CPU table lists beside those, kept out of Table 1: this one differs from results/sold_cpu_recipe/sold
-# only in its SAVi, so both are labelled by their savi_checkpoint (results.collect), and Table 1 keeps one sold
-CPU_TABLE_EXTRA = results/sold_pixel_savi4245
+# Runs the CPU table lists beside those, kept out of Table 1, which keeps one sold: the first differs from
+# results/sold_cpu_recipe/sold only in its SAVi, so both are labelled by their savi_checkpoint (results.collect);
+# the second is pixel sold with the privileged R23 cloning
+CPU_TABLE_EXTRA = results/sold_pixel_savi4245 results/sold_pixel_r23_reach
 
 aggregate: install-results  # Table 1 and the curves from the committed runs, into results/tables/
 	.venv-results/bin/python -m results.aggregate $(TABLE_RUNS) --mixed-budgets --out results/tables  # CPU runs: equal wall time, not steps

@@ -305,9 +305,10 @@ def test_the_committed_results_aggregate(tmp_path: Path) -> None:
         load_runs([ROOT / "results"])
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     methods = summary["presets"]["small"]["methods"]
-    # two recipes of sold (results/sold_small_cpu, results/sold_cpu_recipe), and the second with another SAVi
-    # (results/sold_pixel_savi4245), which its checkpoint names
-    assert sum(m.startswith("sold [") for m in methods) == 3, methods
+    # two recipes of sold (results/sold_small_cpu, results/sold_cpu_recipe), the second with another SAVi
+    # (results/sold_pixel_savi4245), which its checkpoint names, and R23's flags (results/sold_pixel_r23_reach,
+    # one variant on two tasks)
+    assert sum(m.startswith("sold [") for m in methods) == 4, methods
     assert sum("[savi_checkpoint=" in m for m in methods) == 2, methods
 
 
