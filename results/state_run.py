@@ -24,9 +24,7 @@ def load_state_run(run: Path) -> tuple[Any, dict[str, Any], Any]:
     agent, config = load_agent(run)
     if config["learn"]["autoencoder"] != "state":
         raise SystemExit(f"{run} is not a state-slot run (--autoencoder state)")
-    env = envs.make_env(config["env"], pixels=False)  # R22: the state agent reads info, never the frames
-    agent.attach_env(env)
-    return agent, config, env
+    return agent, config, _attached_env(agent, config)
 
 
 def load_played_run(run: Path) -> tuple[Any, dict[str, Any], Any]:
@@ -34,7 +32,13 @@ def load_played_run(run: Path) -> tuple[Any, dict[str, Any], Any]:
     for a run on any slots: the env renders frames unless the agent is on state slots (R22). The caller closes
     the env."""
     agent, config = load_agent(run)
+    return agent, config, _attached_env(agent, config)
+
+
+def _attached_env(agent: Any, config: dict[str, Any]) -> Any:
+    """A new env of the run's task with the agent attached; without frames for state slots (R22: the state
+    agent reads info, never the frames)."""
     state = config["learn"]["autoencoder"] == "state"
     env = envs.make_env(config["env"], **({"pixels": False} if state else {}))
     agent.attach_env(env)
-    return agent, config, env
+    return env
