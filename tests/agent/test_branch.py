@@ -1,9 +1,10 @@
 """S8: the 'decay' schedule (constant, then cosine to 0) by hand, and a pre-training branched from another
 run's checkpoint (--branch-from) with that tail: it continues the same run exactly, and is refused where it
-would not."""
+would not. S9: a larger batch from a step on (--batch-tail), by hand and as a branch."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -11,9 +12,9 @@ import shutil
 import pytest
 from test_pretrain import assert_same_state, debug_run
 
-from sold_agent.config import PretrainConfig
+from sold_agent.config import PretrainConfig, preset
 from sold_agent.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from sold_agent.train.pretrain import pretrain
+from sold_agent.train.pretrain import pretrain, with_batch_tail
 from sold_agent.train.schedule import lr_at
 
 
@@ -133,3 +134,47 @@ def test_a_branch_is_refused_where_it_would_not_continue_the_run(tiny_data, tmp_
         pretrain(debug_run(tiny_data, source, steps=8, branch_from=checkpoint, resume=True, **common))
     with pytest.raises(CheckpointError, match="not a checkpoint"):
         pretrain(debug_run(tiny_data, tmp_path / "none", steps=8, branch_from=tmp_path / "missing.pt", **common))
+
+
+def test_a_batch_tail_appends_a_last_stage_by_hand():
+    """S9: the small preset's curriculum (16 × 2, 8 × 4 from step 1,000, 4 × 8 from 1,600) at a constant rate
+    with 16 sequences of 8 frames from step 23,142; a preset without a curriculum keeps batch_size × seq_len
+    before the tail."""
+    constant = dataclasses.replace(preset("small").pretrain, schedule="constant")  # schedule_steps 2,600
+    small = with_batch_tail(constant, 23_142, 16)
+    assert small.curriculum == ((0, 2, 16), (1_000, 4, 8), (1_600, 8, 4), (23_142, 8, 16))
+    assert small.window_at(23_141) == (8, 4) and small.window_at(23_142) == (8, 16)
+    debug = with_batch_tail(preset("debug").pretrain, 5, 8)  # batch 4 × 3 frames, no curriculum
+    assert debug.curriculum == ((0, 3, 4), (5, 3, 8))
+    assert [debug.window_at(step) for step in (0, 4, 5, 100)] == [(3, 4), (3, 4), (3, 8), (3, 8)]
+    with pytest.raises(ValueError, match="not after the curriculum's last stage"):
+        with_batch_tail(preset("small").pretrain, 1_600, 16)
+    with pytest.raises(ValueError, match="at least 1 sequence"):
+        with_batch_tail(preset("debug").pretrain, 5, 0)
+    # a constant rate goes on past schedule_steps, as above; a cosine's rate is 0 there
+    with pytest.raises(ValueError, match="at or after the end of the schedule"):
+        with_batch_tail(preset("small").pretrain, 5_000, 16)
+
+
+def test_a_branch_with_a_batch_tail_is_the_straight_run_with_it(tiny_data, tmp_path):
+    """A constant run to step 4, branched there with 8 sequences per step from step 4 (the debug preset's
+    batch is 4), trains the same weights, Adam state and data RNG as one run with that tail from the start,
+    counts the larger batch's frames, and is refused where the tail would begin before the checkpoint."""
+    common = {"warmup_steps": 2, "eval_every": 2, "image_every": 2, "schedule": "constant"}
+    at4, straight, branch = tmp_path / "at4", tmp_path / "straight", tmp_path / "branch"
+    pretrain(debug_run(tiny_data, at4, steps=4, **common))
+    pretrain(debug_run(tiny_data, straight, steps=6, batch_tail=(4, 8), **common))
+    checkpoint = at4 / "checkpoints" / "latest.pt"
+    pretrain(debug_run(tiny_data, branch, steps=6, branch_from=checkpoint, batch_tail=(4, 8), **common))
+    a, b = (
+        load_checkpoint(straight / "checkpoints" / "latest.pt"),
+        load_checkpoint(branch / "checkpoints" / "latest.pt"),
+    )
+    assert_same_state(a, b)
+    assert b["extra"]["frames_seen"] == 4 * 3 * 4 + 2 * 3 * 8  # 4 steps of 4 × 3 frames, then 2 of 8 × 3
+    assert json.loads((branch / "config.json").read_text())["pretrain"]["curriculum"] == [[0, 3, 4], [4, 3, 8]]
+    with pytest.raises(CheckpointError, match=r"curriculum .* differs from the checkpoint's .* before its step 4"):
+        pretrain(debug_run(tiny_data, tmp_path / "early", steps=6, branch_from=checkpoint, batch_tail=(3, 8), **common))
+    assert not (tmp_path / "early").exists()
+    with pytest.raises(CheckpointError, match=r"different model: pretrain\.curriculum"):  # a resume may not change it
+        pretrain(debug_run(tiny_data, at4, steps=6, resume=True, batch_tail=(4, 8), **common))

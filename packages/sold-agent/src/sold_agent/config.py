@@ -177,7 +177,7 @@ class PretrainConfig:
                 or any(int(f) < 1 or int(b) < 1 for _, f, b in self.curriculum)
             ):
                 raise ValueError(f"curriculum needs increasing start steps and lengths >= 1, got {self.curriculum}")
-            if starts[-1] >= self.schedule_steps:
+            if self.schedule != "constant" and starts[-1] >= self.schedule_steps:  # a constant rate goes on
                 raise ValueError(
                     f"the curriculum's last stage starts at step {starts[-1]}, at or after the end of the "
                     f"schedule ({self.schedule_steps}), where the learning rate is 0"

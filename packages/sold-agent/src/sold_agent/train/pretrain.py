@@ -110,6 +110,10 @@ class PretrainRun:
     """S8: start this new run from another run's pre-training checkpoint (weights, optimiser, RNG, step, CPU and
     frame counts, and its metrics up to that step), with a schedule that may differ from the checkpoint's only
     after its step (a decay tail); everything else must match"""
+    batch_tail: tuple[int, int] | None = None
+    """S9: from step S on, B sequences per step (`--batch-tail S B`; the window's frames unchanged): a last
+    curriculum stage appended to the preset's, so that a branch (--branch-from at step <= S) or a new run
+    can take a larger batch where its slots have separated"""
     slot_gradient: Literal["full", "last", "straight_through"] | None = None
     """S4: gradients through every slot-attention iteration ('full', the presets), the last only ('last',
     implicit differentiation), or the last with a straight-through path to its initial slots (BO-QSA)"""
@@ -162,7 +166,10 @@ class PretrainRun:
         overrides = {n: getattr(self, n) for n in names if getattr(self, n, None) is not None}
         if "seq_len" in overrides or "batch_size" in overrides:  # an explicit window replaces the curriculum
             overrides["curriculum"] = ()
-        return savi, dataclasses.replace(chosen.pretrain, **overrides)
+        train = dataclasses.replace(chosen.pretrain, **overrides)
+        if self.batch_tail is not None:
+            train = with_batch_tail(train, *self.batch_tail)
+        return savi, train
 
     def target(self) -> PretrainTarget:
         """The autoencoder being pre-trained, at the preset's sizes."""
@@ -175,6 +182,20 @@ class PretrainRun:
         if self.autoencoder == "cnn" and self.probe_episodes:
             raise ValueError("--probe-episodes probes SAVi's slots; the CNN autoencoder has none")
         return target_for(self.autoencoder, self.configs()[0])
+
+
+def with_batch_tail(train: PretrainConfig, start: int, batch: int) -> PretrainConfig:
+    """S9: ``train`` with a last curriculum stage (start, seq_len, batch): from step ``start`` on, ``batch``
+    sequences of the last stage's frames per step. Without a curriculum the run's window before ``start``
+    is batch_size × seq_len throughout, as without S9."""
+    stages = train.curriculum or ((0, train.seq_len, train.batch_size),)
+    if batch < 1:
+        raise ValueError(f"--batch-tail needs a batch of at least 1 sequence, got {batch}")
+    if start <= int(stages[-1][0]):
+        raise ValueError(
+            f"--batch-tail starts at step {start}, not after the curriculum's last stage (step {stages[-1][0]})"
+        )
+    return dataclasses.replace(train, curriculum=(*map(tuple, stages), (start, train.seq_len, batch)))
 
 
 def _model_config(target: PretrainTarget, train: PretrainConfig) -> dict[str, Any]:
@@ -202,7 +223,8 @@ def data_record(train_set: EpisodeDataset) -> dict[str, Any]:
 # episode counts)
 BRANCH_DATA = ("env_id", "seed", "episodes")
 # S8: what a branch (--branch-from) may set apart from its checkpoint's config: the schedule after its step
-BRANCHABLE = ("pretrain.schedule", "pretrain.schedule_steps", "pretrain.decay_start")
+# (check_branch_schedule) and, S9, the windows after its step (check_branch_windows)
+BRANCHABLE = ("pretrain.schedule", "pretrain.schedule_steps", "pretrain.decay_start", "pretrain.curriculum")
 
 
 def branch_config(state: dict[str, Any], config: dict[str, Any]) -> dict[str, Any]:
@@ -232,6 +254,24 @@ def check_branch_schedule(state: dict[str, Any], config: dict[str, Any], source:
                     else ""  # a cosine source's rates fit no decay tail
                 )
             )
+
+
+def check_branch_windows(state: dict[str, Any], config: dict[str, Any], source: Path) -> None:
+    """Refuse a branch whose curriculum gives another window (frames, batch) than the checkpoint's at a step
+    before the checkpoint's (S9): only stages from its step on may differ."""
+    step = int(state["step"])
+
+    def stages(flat: dict[str, Any]) -> list[tuple[int, int, int]]:
+        get = lambda key: flat.get(f"pretrain.{key}", LEGACY_DEFAULTS.get(f"pretrain.{key}"))  # noqa: E731
+        listed = get("curriculum") or [(0, get("seq_len"), get("batch_size"))]
+        return [tuple(int(v) for v in stage) for stage in listed if int(stage[0]) < step]
+
+    before, here = stages(state.get("config", {})), stages(config)
+    if before != here:
+        raise CheckpointError(
+            f"--branch-from {source}: this run's curriculum {here} differs from the checkpoint's {before} before "
+            f"its step {step}; a branch may add stages only from that step on (e.g. --batch-tail {step} B)"
+        )
 
 
 def hardware() -> dict[str, Any]:
@@ -394,6 +434,7 @@ def pretrain(run: PretrainRun) -> dict[str, float]:
         else:
             check_compatible(state, "pretrain", run.preset, branch_config(state, model_config), source)
             check_branch_schedule(state, model_config, source)
+            check_branch_windows(state, model_config, source)
         # the same data as the checkpoint's: a resume or a branch continues its run
         here, saved = data_record(train_set), (state.get("extra") or {}).get("data") or {}
         differ = [k for k in BRANCH_DATA if k in saved and saved[k] != here[k]]
