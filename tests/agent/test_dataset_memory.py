@@ -95,7 +95,43 @@ def test_sampling_equals_indexing_the_concatenated_episodes(tiny_data):
 
 
 def test_a_damaged_unpacked_copy_is_made_again(tiny_data):
+    EpisodeDataset.load(tiny_data, "train")  # unpacked, whatever ran before
     copy = next((tiny_data / "train" / UNPACKED).glob("*.frames.npy"))
     copy.write_bytes(b"broken")
     dataset = EpisodeDataset.load(tiny_data, "train")
     assert dataset.frames.shape[0] == 6
+
+
+def test_an_empty_unpacked_copy_is_made_again(tiny_data):
+    """What a crash (or an older loader racing another) leaves: a copy of 0 bytes, which numpy reads as
+    EOFError rather than a damaged file."""
+    EpisodeDataset.load(tiny_data, "train")
+    copy = next((tiny_data / "train" / UNPACKED).glob("*.frames.npy"))
+    copy.write_bytes(b"")
+    assert EpisodeDataset.load(tiny_data, "train").frames.shape[0] == 6
+
+
+def test_two_unpackings_of_one_shard_at_once_each_leave_a_complete_copy(tiny_data, monkeypatch):
+    """Two runs started together on fresh data unpack the same shard at the same time. Simulated here by a
+    second unpacking that runs, start to end, while the first is writing: with a shared temporary name the
+    first rename failed (the second had moved the file) and a reader could map a truncated copy."""
+    from sold_agent.data import offline
+
+    unpacked = tiny_data / "train" / UNPACKED
+    for copy in unpacked.glob("*.npy"):
+        copy.unlink()
+    manifest = offline.read_manifest(tiny_data)
+    real_save, inner, writes = np.save, [], []
+
+    def save_while_another_unpacks(handle, array):
+        writes.append(handle)
+        if len(writes) == 1:  # the first write only: the other run unpacks the same shard to the end meanwhile
+            inner.append(offline._unpacked(tiny_data, "train", 0, manifest, "frames"))
+        real_save(handle, array)
+
+    monkeypatch.setattr(offline.np, "save", save_while_another_unpacks)
+    outer = offline._unpacked(tiny_data, "train", 0, manifest, "frames")
+    monkeypatch.undo()
+    assert len(writes) == 2 and np.array_equal(outer, inner[0]) and outer.shape[0] > 0
+    assert not list(unpacked.glob("*.tmp"))  # each temporary file was renamed into place
+    assert EpisodeDataset.load(tiny_data, "train").frames.shape[0] == 6

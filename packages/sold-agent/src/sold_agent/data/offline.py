@@ -2,8 +2,8 @@
 
 The paper pre-trains on about a million frames: 12 GB of uint8 pixels plus 4 GB of segmentation, too much to
 concatenate in RAM. Each compressed shard is unpacked once into plain ``.npy`` files beside it
-(``<split>/.unpacked/shard-00000.frames.npy``, and ``.segmentation.npy``), written to a temporary name and
-renamed, and then opened with ``mmap_mode='r'``: loading holds no pixels, and a sample reads only the windows
+(``<split>/.unpacked/shard-00000.frames.npy``, and ``.segmentation.npy``), written to a temporary file of
+its own and renamed, and then opened with ``mmap_mode='r'``: loading holds no pixels, and a sample reads only the windows
 it draws (the page cache keeps what is used often). Sampling draws exactly what it drew when the data was
 one array in RAM (the same generator calls, the same episode order), so runs and resumes are unchanged.
 """
@@ -11,6 +11,7 @@ one array in RAM (the same generator calls, the same episode order), so runs and
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -33,14 +34,20 @@ def _unpacked(root: Path, split: str, index: int, manifest: Manifest, name: str)
     if path.exists() and path.stat().st_mtime >= shard.stat().st_mtime:
         try:
             return np.load(path, mmap_mode="r")
-        except (OSError, ValueError):
+        except (OSError, ValueError, EOFError):
             pass  # a damaged copy is made again from the shard below
     arrays = read_shard(shard, manifest, manifest.shard_episodes(split, index))
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as handle:
-        np.save(handle, arrays[name])
-    os.replace(tmp, path)
+    # a temporary file of its own, so that two runs unpacking the same shard at once (two pre-trainings
+    # started together on fresh data) never write into one file: each renames a complete copy into place
+    handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "wb") as out:
+            np.save(out, arrays[name])
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return np.load(path, mmap_mode="r")
 
 
