@@ -6,7 +6,8 @@ Reads each run's ``metrics.jsonl`` (``sold-agent pretrain --probe-episodes N``):
 in pixels for the grip site and the target, FG-ARI with the robot and over frames 10-18, against
 ``cpu/train_core_hours`` (process CPU time of all segments, evaluations and probes left out). Dashed: the
 targets of issue 18 (2 px; FG-ARI 0.5 with the robot, 0.75 over frames 10-18). ``--x step`` draws the same
-against the training step instead, for runs whose CPU-hours are not comparable (different machines).
+against the training step instead, for runs whose CPU-hours are not comparable (different machines);
+``--x-min`` leaves out the points left of a value (e.g. where branches still share their source's records).
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ def main() -> None:
     parser.add_argument("--labels", nargs="+")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--x", choices=sorted(X_AXES), default="core_hours", help="the horizontal axis")
+    parser.add_argument("--x-min", type=float, default=None, help="draw only the points at or right of this x")
     args = parser.parse_args()
     x_key, x_label = X_AXES[args.x]
     labels = args.labels or [run.name for run in args.runs]
@@ -53,6 +55,9 @@ def main() -> None:
         ax = figure.add_subplot(1, len(PANELS), i + 1)
         for run, label in zip(args.runs, labels, strict=True):
             x, y = points(run, key, x_key)
+            if args.x_min is not None:
+                kept = [(a, b) for a, b in zip(x, y, strict=True) if a >= args.x_min]
+                x, y = [a for a, _ in kept], [b for _, b in kept]
             ax.plot(x, y, marker="o", markersize=3, label=label)
         ax.axhline(target, color="0.4", linestyle="--", linewidth=1)
         ax.set_title(title, fontsize=9)
