@@ -27,9 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from sold_agent.probe.episodes import probe_episodes
-from sold_agent.probe.run import score_savi
-from sold_agent.train.pretrained import load_savi
+from sold_agent.probe.run import savi_and_probe, score_savi
 
 FRAME_RANGES = {"frame 1": (0, 1), "frames 2-9": (1, 9), "frames 10-26": (9, None)}
 
@@ -71,15 +69,7 @@ def main() -> None:
     parser.add_argument("--modes", nargs="+", default=["1", "2", "3", "per-frame"])
     args = parser.parse_args()
     torch.set_num_threads(1)
-    model, state = load_savi(args.checkpoint, "cpu")
-    data = state.get("extra", {}).get("data") or {}
-    probe = probe_episodes(
-        data["env_id"],
-        args.episodes,
-        args.data,
-        int(data.get("episode_steps", 25)),
-        env_kwargs=data.get("env_kwargs") or {},
-    )
+    model, state, probe = savi_and_probe(args.checkpoint, args.episodes, args.data, "cpu")
     trained = model.config
     result = {"checkpoint": str(args.checkpoint), "step": state.get("step"), "trained_iterations": trained.iterations}
     for mode in args.modes:

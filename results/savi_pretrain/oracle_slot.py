@@ -31,10 +31,9 @@ import numpy as np
 import torch
 from sklearn.neural_network import MLPClassifier, MLPRegressor
 
-from sold_agent.probe.episodes import probe_episodes
+from sold_agent.probe.run import savi_and_probe
 from sold_agent.probe.segments import best_slots, segment_ids
 from sold_agent.probe.slots import mask_features, savi_slots
-from sold_agent.train.pretrained import load_savi
 
 ENTITIES = {"grip": ("robot", 0), "target": ("object0", 1)}  # name -> (segment, row in the probe's pixels)
 
@@ -121,12 +120,8 @@ def main() -> None:
     if args.stride < 1:
         raise SystemExit("--stride must be >= 1")
     start = time.process_time()
-    model, state = load_savi(args.checkpoint, "cpu")
-    data = state.get("extra", {}).get("data") or {}
-    env_id = args.env or data.get("env_id")
-    if env_id is None:
-        raise SystemExit(f"{args.checkpoint} does not record its task; pass --env")
-    probe = probe_episodes(env_id, args.episodes, args.data, int(data.get("episode_steps", 25)))
+    model, state, probe = savi_and_probe(args.checkpoint, args.episodes, args.data, "cpu", args.env)
+    env_id = probe.env_id
     every = np.ones(len(probe.frames), bool)
     slots, masks = savi_slots(model, probe.frames, masks_for=every, mask_stride=args.stride)
     slots = slots[:, :: args.stride]  # (E, T', N, D), the decoded frames

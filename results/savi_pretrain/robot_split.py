@@ -27,9 +27,8 @@ import torch
 
 from sold_agent import envs
 from sold_agent.metrics import adjusted_rand_index, nanmean
-from sold_agent.probe.episodes import probe_episodes
+from sold_agent.probe.run import savi_and_probe
 from sold_agent.probe.slots import savi_slots
-from sold_agent.train.pretrained import load_savi
 
 
 def static_robot(segmentation: np.ndarray, robot: int, threshold: float) -> np.ndarray:
@@ -81,15 +80,7 @@ def main() -> None:
     if not 0.0 < args.static <= 1.0:
         raise SystemExit(f"--static must be in (0, 1], got {args.static}")
     torch.set_num_threads(1)
-    model, state = load_savi(args.checkpoint, "cpu")
-    data = state.get("extra", {}).get("data") or {}
-    probe = probe_episodes(
-        data["env_id"],
-        args.episodes,
-        args.data,
-        int(data.get("episode_steps", 25)),
-        env_kwargs=data.get("env_kwargs") or {},
-    )
+    model, state, probe = savi_and_probe(args.checkpoint, args.episodes, args.data, "cpu")
     from sold_envs.core.segmentation import ROBOT
 
     static = static_robot(probe.segmentation, ROBOT, args.static)  # (H, W)

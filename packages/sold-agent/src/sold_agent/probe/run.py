@@ -105,25 +105,37 @@ class ProbeRun:
     device: str = "auto"
 
 
-def run_probe(run: ProbeRun) -> dict[str, Any]:
+def savi_and_probe(
+    checkpoint: Path, count: int, root: Path, device: torch.device | str, env: str | None = None
+) -> tuple[SAVi, dict[str, Any], ProbeEpisodes]:
+    """A pre-trained SAVi (a checkpoint, whole or in parts), its checkpoint state, and ``count`` probe episodes
+    (collected once into ``root``) of the task it was pre-trained on, or of ``env``, as long as its
+    pre-training episodes. Shared by ``sold-agent probe`` and the diagnostics of results/savi_pretrain/."""
     from sold_agent.train.checkpoint import checkpoint_exists  # one-way: the probe reads pre-training checkpoints
     from sold_agent.train.pretrained import load_savi
 
+    path = Path(checkpoint)
+    if not checkpoint_exists(path):
+        raise FileNotFoundError(f"--checkpoint {path} does not exist")
+    model, state = load_savi(path, device)
+    data = state.get("extra", {}).get("data") or {}
+    env_id = env or data.get("env_id")
+    if env_id is None:
+        raise ValueError(f"{path} does not record its pre-training task; pass --env")
+    steps = int(data.get("episode_steps", 25))  # the pre-training episodes' length (25 agent steps, §13.1)
+    probe = probe_episodes(env_id, count, root, steps, env_kwargs=data.get("env_kwargs") or {})
+    return model, state, probe
+
+
+def run_probe(run: ProbeRun) -> dict[str, Any]:
     if run.mask_stride < 1:
         raise ValueError(f"--mask-stride must be >= 1, got {run.mask_stride}")
     path = Path(run.checkpoint)
-    if not checkpoint_exists(path):
-        raise FileNotFoundError(f"--checkpoint {path} does not exist")
     device = resolve_device(run.device)
-    model, state = load_savi(path, device)
-    data = state.get("extra", {}).get("data") or {}
-    env_id = run.env or data.get("env_id")
-    if env_id is None:
-        raise ValueError(f"{path} does not record its pre-training task; pass --env")
     out = Path(run.out) if run.out is not None else path.parent / f"probe-{path.stem}"
     start = time.process_time()
-    steps = int(data.get("episode_steps", 25))  # the pre-training episodes' length (25 agent steps, §13.1)
-    probe = probe_episodes(env_id, run.episodes, run.data, steps, env_kwargs=data.get("env_kwargs") or {})
+    model, state, probe = savi_and_probe(path, run.episodes, run.data, device, run.env)
+    env_id, data = probe.env_id, state.get("extra", {}).get("data") or {}
     scores, fit = score_savi(model, probe, device, run.mask_stride, run.seed, run.fit_steps, run.mask_features)
     result = {
         "checkpoint": str(path),
