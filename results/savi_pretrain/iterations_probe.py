@@ -68,6 +68,11 @@ def main() -> None:
     parser.add_argument("--mask-stride", type=int, default=3)
     parser.add_argument("--modes", nargs="+", default=["1", "2", "3", "per-frame"])
     args = parser.parse_args()
+    if args.mask_stride < 1:
+        raise SystemExit(f"--mask-stride must be >= 1, got {args.mask_stride}")
+    unknown = [m for m in args.modes if m not in ("per-frame",) and not (m.isdigit() and int(m) >= 1)]
+    if unknown:
+        raise SystemExit(f"--modes takes iteration counts >= 1 or per-frame, got {unknown}")
     torch.set_num_threads(1)
     model, state, probe = savi_and_probe(args.checkpoint, args.episodes, args.data, "cpu")
     trained = model.config

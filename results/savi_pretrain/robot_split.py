@@ -77,6 +77,8 @@ def main() -> None:
     parser.add_argument("--mask-stride", type=int, default=3)
     parser.add_argument("--static", type=float, default=0.95, help="share of frames that makes a pixel static")
     args = parser.parse_args()
+    if args.mask_stride < 1:
+        raise SystemExit(f"--mask-stride must be >= 1, got {args.mask_stride}")
     if not 0.0 < args.static <= 1.0:
         raise SystemExit(f"--static must be in (0, 1], got {args.static}")
     torch.set_num_threads(1)
