@@ -9,7 +9,7 @@ rest), and reports, over the frames whose masks are decoded (every ``--mask-stri
 
 - the static and moving parts' share of the robot's pixels;
 - for each part, the share held by the robot's best slot and by the scene's best slot (the slot holding most
-  background and table pixels);
+  background and table pixels), and how often those are one slot;
 - FG-ARI with the robot as ``sold-agent probe`` scores it, and with the static robot pixels left out of the
   score, as background and table are (what the score would be if the base were not asked of the slots).
 
@@ -26,8 +26,9 @@ import numpy as np
 import torch
 
 from sold_agent import envs
-from sold_agent.metrics import adjusted_rand_index, nanmean
+from sold_agent.metrics import adjusted_rand_index, fg_ari, nanmean
 from sold_agent.probe.run import savi_and_probe
+from sold_agent.probe.segments import best_slots
 from sold_agent.probe.slots import savi_slots
 
 
@@ -37,35 +38,22 @@ def static_robot(segmentation: np.ndarray, robot: int, threshold: float) -> np.n
     return (segmentation == robot).reshape(-1, *segmentation.shape[-2:]).mean(axis=0) >= threshold
 
 
-def part_shares(
-    seg: torch.Tensor, assigned: torch.Tensor, part: torch.Tensor, scene: tuple[int, ...], robot: int
-) -> dict[str, float]:
-    """seg, assigned (F, P) true ids and slot indices, part (F, P) bool (robot pixels of one part) -> the
-    shares of the part's pixels held by the robot's best slot and by the scene's best slot (per frame, then
-    averaged over frames that show the part)."""
-    num_slots = int(assigned.max()) + 1
-    frames = seg.shape[0]
+def best_slot_of(seg: torch.Tensor, assigned: torch.Tensor, labels: tuple[int, ...], num_slots: int) -> torch.Tensor:
+    """seg, assigned (F, P) true ids and slot indices -> (F,) the slot holding most pixels of ``labels``."""
+    inside = torch.isin(seg, torch.tensor(labels)).double()
+    return torch.zeros(seg.shape[0], num_slots, dtype=torch.float64).scatter_add_(1, assigned, inside).argmax(dim=1)
 
-    def per_slot(weights: torch.Tensor) -> torch.Tensor:
-        return torch.zeros(frames, num_slots, dtype=torch.float64).scatter_add_(1, assigned, weights.double())
 
-    robot_best = per_slot(seg == robot).argmax(dim=1)
-    in_scene = torch.zeros_like(seg, dtype=torch.bool)
-    for label in scene:
-        in_scene |= seg == label
-    scene_best = per_slot(in_scene).argmax(dim=1)
+def part_shares(assigned: torch.Tensor, part: torch.Tensor, slots: dict[str, torch.Tensor]) -> dict[str, float]:
+    """assigned (F, P) slot indices, part (F, P) bool (robot pixels of one part), slots: name -> (F,) a slot per
+    frame -> the share of the part's pixels each named slot holds, averaged over the frames that show the part."""
     size = part.sum(dim=1).double()
     shown = size > 0
-    held = per_slot(part)
-    robot_share = held.gather(1, robot_best[:, None])[:, 0] / size.clamp_min(1)
-    scene_share = held.gather(1, scene_best[:, None])[:, 0] / size.clamp_min(1)
-    same = robot_best == scene_best
-    return {
-        "frames": int(shown.sum()),
-        "robot_slot_share": float(robot_share[shown].mean()),
-        "scene_slot_share": float(scene_share[shown].mean()),
-        "robot_slot_is_scene_slot": float(same[shown].double().mean()),
-    }
+    out: dict[str, float] = {"frames": int(shown.sum())}
+    for name, slot in slots.items():
+        held = (part & (assigned == slot[:, None])).sum(dim=1).double()
+        out[f"{name}_slot_share"] = float((held[shown] / size[shown]).mean())
+    return out
 
 
 def main() -> None:
@@ -91,24 +79,27 @@ def main() -> None:
     masks = masks.flatten(0, 1)  # (F, N, H, W)
     assigned = masks.argmax(dim=1).flatten(1)  # (F, P)
     flat_seg = seg.flatten(1)
-    static_flat = torch.from_numpy(static).flatten()[None].expand_as(flat_seg)
     robot_pixels = flat_seg == ROBOT
-    static_part, moving_part = robot_pixels & static_flat, robot_pixels & ~static_flat
-    scene = envs.scene_ids()
-    robot_count = robot_pixels.sum().item()
-    valid_all = torch.ones_like(flat_seg, dtype=torch.bool)
-    for label in scene:
-        valid_all &= flat_seg != label
+    static_part = robot_pixels & torch.from_numpy(static).flatten()[None]
+    moving_part = robot_pixels & ~static_part
+    scene = tuple(envs.scene_ids())
+    slots = {  # per frame: the robot's best slot (as `probe` picks it) and the background's and table's
+        "robot": torch.from_numpy(best_slots(seg, masks)["robot"]["slot"]),
+        "scene": best_slot_of(flat_seg, assigned, scene, masks.shape[1]),
+    }
+    shown = robot_pixels.any(dim=1)
+    foreground = ~torch.isin(flat_seg, torch.tensor(scene))
     result = {
         "checkpoint": str(args.checkpoint),
         "step": state.get("step"),
         "static_threshold": args.static,
         "static_pixel_locations": int(static.sum()),
-        "robot_pixels_static_share": float(static_part.sum().item() / max(robot_count, 1)),
-        "static": part_shares(flat_seg, assigned, static_part, scene, ROBOT),
-        "moving": part_shares(flat_seg, assigned, moving_part, scene, ROBOT),
-        "fg_ari_with_robot": nanmean(adjusted_rand_index(flat_seg, assigned, valid_all)),
-        "fg_ari_with_moving_robot": nanmean(adjusted_rand_index(flat_seg, assigned, valid_all & ~static_part)),
+        "robot_pixels_static_share": float(static_part.sum() / robot_pixels.sum().clamp_min(1)),
+        "robot_slot_is_scene_slot": float((slots["robot"] == slots["scene"])[shown].double().mean()),
+        "static": part_shares(assigned, static_part, slots),
+        "moving": part_shares(assigned, moving_part, slots),
+        "fg_ari_with_robot": nanmean(fg_ari(seg, masks, scene)),
+        "fg_ari_with_moving_robot": nanmean(adjusted_rand_index(flat_seg, assigned, foreground & ~static_part)),
     }
     print(json.dumps(result, indent=2))
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -3,8 +3,8 @@
 The paper pre-trains on about a million frames: 12 GB of uint8 pixels plus 4 GB of segmentation, too much to
 concatenate in RAM. Each compressed shard is unpacked once into plain ``.npy`` files beside it
 (``<split>/.unpacked/shard-00000.frames.npy``, and ``.segmentation.npy``), written to a temporary file of
-its own and renamed, and then opened with ``mmap_mode='r'``: loading holds no pixels, and a sample reads only the windows
-it draws (the page cache keeps what is used often). Sampling draws exactly what it drew when the data was
+its own and renamed, and then opened with ``mmap_mode='r'``: loading holds no pixels, and a sample reads only
+the windows it draws (the page cache keeps what is used often). Sampling draws exactly what it drew when the data was
 one array in RAM (the same generator calls, the same episode order), so runs and resumes are unchanged.
 """
 

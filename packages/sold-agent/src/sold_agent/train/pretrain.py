@@ -234,13 +234,18 @@ def branch_config(state: dict[str, Any], config: dict[str, Any]) -> dict[str, An
     return {**config, **{key: saved.get(key, LEGACY_DEFAULTS.get(key)) for key in BRANCHABLE}}
 
 
+def _setting(flat: dict[str, Any], key: str) -> Any:
+    """A pre-training setting of a flat checkpoint config, or its value before it was recorded."""
+    return flat.get(f"pretrain.{key}", LEGACY_DEFAULTS.get(f"pretrain.{key}"))
+
+
 def check_branch_schedule(state: dict[str, Any], config: dict[str, Any], source: Path) -> None:
     """Refuse a branch whose schedule gives another learning rate than the checkpoint's at a step before the
     checkpoint's: the branch must continue the same run, only its tail may differ."""
     saved = state.get("config", {})
 
     def rate(flat: dict[str, Any], step: int) -> float:
-        get = lambda key: flat.get(f"pretrain.{key}", LEGACY_DEFAULTS.get(f"pretrain.{key}"))  # noqa: E731
+        get = lambda key: _setting(flat, key)  # noqa: E731
         return lr_at(step, get("lr"), get("warmup_steps"), get("schedule_steps"), get("schedule"), get("decay_start"))
 
     for step in range(int(state["step"])):
@@ -262,8 +267,7 @@ def check_branch_windows(state: dict[str, Any], config: dict[str, Any], source: 
     step = int(state["step"])
 
     def stages(flat: dict[str, Any]) -> list[tuple[int, int, int]]:
-        get = lambda key: flat.get(f"pretrain.{key}", LEGACY_DEFAULTS.get(f"pretrain.{key}"))  # noqa: E731
-        listed = get("curriculum") or [(0, get("seq_len"), get("batch_size"))]
+        listed = _setting(flat, "curriculum") or [(0, _setting(flat, "seq_len"), _setting(flat, "batch_size"))]
         return [tuple(int(v) for v in stage) for stage in listed if int(stage[0]) < step]
 
     before, here = stages(state.get("config", {})), stages(config)
